@@ -1,0 +1,57 @@
+"""dem: a quasi-2D Numba discrete-element engine for shaken granular beds with rigid intruders.
+
+Public API (everything else is internal):
+
+- parameters: :class:`ContactParams`, :class:`BedParams`, :class:`SolverParams`,
+  :class:`ShakeParams`, :class:`Preset`, :data:`PRESETS`, :func:`get_preset`, and the derived
+  quantities :func:`contact_time`, :func:`restitution`, :func:`gamma_for_restitution`,
+  :func:`rescale_damping`, :func:`time_step`;
+- state and running: :class:`Simulation` (``advance``, ``add_body``, ``set_wall_motion``),
+  wall motions :class:`Static`, :class:`Sinusoid`, :class:`DisplacementSeries`;
+- bodies: :class:`RigidBody`, :func:`rectangle_body`, :func:`lattice_rectangle`;
+- preparation: :func:`deposit`, :func:`settle`, :func:`prepare_bed`, :func:`place_body`,
+  :func:`release_and_settle`;
+- observables: module :mod:`dem.observe`; snapshots: :func:`save_snapshot`,
+  :func:`load_snapshot`;
+- errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
+"""
+
+from . import observe
+from .body import RigidBody, lattice_rectangle, rectangle_body
+from .errors import DemError, SettlingTimeout, SimulationUnstable, SnapshotMismatch
+from .motion import DisplacementSeries, Sinusoid, Static, WallMotion
+from .params import (
+    G_EARTH,
+    BedParams,
+    ContactParams,
+    Preset,
+    ShakeParams,
+    SolverParams,
+    contact_time,
+    gamma_for_restitution,
+    params_hash,
+    reduced_mass,
+    rescale_damping,
+    restitution,
+    smallest_m_eff,
+    sphere_mass,
+    time_step,
+)
+from .prepare import deposit, place_body, prepare_bed, release_and_settle, settle, surface_height
+from .presets import PRESETS, get_preset, make_preset
+from .simulation import Simulation
+from .snapshot import load as load_snapshot
+from .snapshot import read_meta as read_snapshot_meta
+from .snapshot import save as save_snapshot
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "G_EARTH", "PRESETS", "BedParams", "ContactParams", "DemError", "DisplacementSeries",
+    "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
+    "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
+    "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",
+    "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
+    "reduced_mass", "rectangle_body", "release_and_settle", "rescale_damping", "restitution",
+    "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "surface_height", "time_step",
+]

@@ -1,0 +1,461 @@
+"""The per-step kernels: contact law, Verlet neighbour list, walls, rigid bodies, integration.
+
+Everything one time step calls lives in this one module on purpose: Numba's on-disk cache
+does not notice edits to a cached callee in *another* file (see ECOSYSTEM.md), so keeping
+the call chain in one file keeps the cache honest.
+
+Conventions (quasi-2D, the x-z plane):
+- Particle arrays are structure-of-arrays, float64: ``pos[N, 2]``, ``vel[N, 2]``,
+  ``omega[N]`` (rotation rate about the normal axis, counter-clockwise positive when x is to
+  the right and z up), ``force[N, 2]``, ``torque[N]``.
+- Grains come first (indices ``0 .. ng-1``), then the outer particles of rigid bodies
+  (``ng .. N-1``, ``body[i] >= 0``). Body members carry ``inv_mass = 0``: they are moved by
+  their body.
+- The contact normal ``n`` points from j to i; the tangent is ``t = (-n_z, n_x)``.
+- The tangential history of a contact is the scalar ``xi`` along ``t``. Keeping it as a
+  scalar along the *current* tangent is, in 2D, exactly LAMMPS's "rotate shear
+  displacements" (project onto the tangent plane and restore the magnitude).
+- Verlet half list in CSR form: pairs ``(i, j)`` with ``i < j`` and distance
+  ``< r_i + r_j + skin`` are ``nl_j[nl_start[i]:nl_start[i+1]]``; the list is rebuilt as soon
+  as any particle has moved more than ``skin/2`` since the last build, so no contact is missed.
+
+Status codes returned by :func:`run_steps`: ``OK``, ``UNSTABLE_OVERLAP``, ``UNSTABLE_NAN``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+
+OK = 0
+UNSTABLE_OVERLAP = 1
+UNSTABLE_NAN = 2
+
+MAX_CELLS_PER_AXIS = 4096
+
+
+# --------------------------------------------------------------------------------------------
+# Contact law
+# --------------------------------------------------------------------------------------------
+
+@njit(inline="always")
+def normal_force(kn, gamma_n, m_eff, delta, vn):
+    """Hooke + dashpot normal force, never attractive: ``F_n = max(0, k_n delta - m_eff gamma_n v_n)``.
+
+    ``vn`` is the normal relative velocity, positive when the particles separate (N).
+    """
+    fn = kn * delta - m_eff * gamma_n * vn
+    return fn if fn > 0.0 else 0.0
+
+
+@njit(inline="always")
+def tangential_force(kt, gamma_t, mu, m_eff, fn, xi_old, vt, dt):
+    """Tangential spring with history, Coulomb-truncated (Cundall & Strack 1979; LAMMPS gran/hooke/history).
+
+    ``xi = xi_old + v_t dt``; ``F_t = -(k_t xi + m_eff gamma_t v_t)``. If ``|F_t| > mu F_n``
+    then ``F_t = sign(F_t) mu F_n`` and ``xi`` is rescaled so that ``k_t xi + m_eff gamma_t v_t
+    = -F_t`` (the spring holds exactly the sliding force).
+
+    Returns:
+        (F_t, xi): the tangential force along ``t`` (N) and the new history (m).
+    """
+    xi = xi_old + vt * dt
+    ft = -(kt * xi + m_eff * gamma_t * vt)
+    fmax = mu * fn
+    if ft > fmax or ft < -fmax:
+        ft = fmax if ft > 0.0 else -fmax
+        xi = -(ft + m_eff * gamma_t * vt) / kt
+    return ft, xi
+
+
+# --------------------------------------------------------------------------------------------
+# Neighbour list
+# --------------------------------------------------------------------------------------------
+
+@njit
+def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn, old_ft, new_start,
+                    capacity):
+    """Build the Verlet half list with a cell list (counting sort), carrying contact history over.
+
+    Cells are at least ``2 r_max + skin`` wide, so the 3 x 3 stencil around a particle's
+    cell holds every partner within the cut-off. Cell indices are clamped to the grid, which
+    only adds candidates (the distance test is exact), never drops one. Pairs of particles of
+    the same body are skipped.
+
+    Args:
+        pos, radius, body: particle arrays (N,2), (N,), (N,).
+        skin: Verlet skin, m.
+        old_start, old_j, old_hist, old_fn, old_ft: the previous list (history source).
+        new_start: (N+1,) int32, filled in place.
+        capacity: initial capacity of the new list.
+
+    Returns:
+        (nl_j, nl_hist, nl_fn, nl_ft): the new list's arrays (grown if needed).
+    """
+    n = pos.shape[0]
+    rmax = 0.0
+    xmin = np.inf
+    xmax = -np.inf
+    zmin = np.inf
+    zmax = -np.inf
+    for i in range(n):
+        if radius[i] > rmax:
+            rmax = radius[i]
+        x = pos[i, 0]
+        z = pos[i, 1]
+        xmin = min(xmin, x)
+        xmax = max(xmax, x)
+        zmin = min(zmin, z)
+        zmax = max(zmax, z)
+    cell = 2.0 * rmax + skin
+    ncx = min(int((xmax - xmin) / cell) + 1, MAX_CELLS_PER_AXIS)
+    ncz = min(int((zmax - zmin) / cell) + 1, MAX_CELLS_PER_AXIS)
+    inv = 1.0 / cell
+    cid = np.empty(n, np.int64)
+    counts = np.zeros(ncx * ncz + 1, np.int64)
+    for i in range(n):
+        cx = min(int((pos[i, 0] - xmin) * inv), ncx - 1)
+        cz = min(int((pos[i, 1] - zmin) * inv), ncz - 1)
+        c = cz * ncx + cx
+        cid[i] = c
+        counts[c + 1] += 1
+    for c in range(ncx * ncz):
+        counts[c + 1] += counts[c]
+    order = np.empty(n, np.int64)
+    fill = counts[:-1].copy()
+    for i in range(n):
+        c = cid[i]
+        order[fill[c]] = i
+        fill[c] += 1
+
+    cap = max(capacity, 16)
+    nl_j = np.empty(cap, np.int32)
+    nl_hist = np.empty(cap, np.float64)
+    nl_fn = np.empty(cap, np.float64)
+    nl_ft = np.empty(cap, np.float64)
+    m = 0
+    for i in range(n):
+        new_start[i] = m
+        xi = pos[i, 0]
+        zi = pos[i, 1]
+        ri = radius[i]
+        bi = body[i]
+        c = cid[i]
+        cz0 = c // ncx
+        cx0 = c - cz0 * ncx
+        for cz in range(max(cz0 - 1, 0), min(cz0 + 2, ncz)):
+            for cx in range(max(cx0 - 1, 0), min(cx0 + 2, ncx)):
+                cc = cz * ncx + cx
+                for s in range(counts[cc], counts[cc + 1]):
+                    j = order[s]
+                    if j <= i:
+                        continue
+                    if bi >= 0 and body[j] == bi:
+                        continue
+                    dx = xi - pos[j, 0]
+                    dz = zi - pos[j, 1]
+                    cut = ri + radius[j] + skin
+                    if dx * dx + dz * dz < cut * cut:
+                        if m == cap:
+                            cap *= 2
+                            nl_j = _grow_int(nl_j, cap)
+                            nl_hist = _grow_float(nl_hist, cap)
+                            nl_fn = _grow_float(nl_fn, cap)
+                            nl_ft = _grow_float(nl_ft, cap)
+                        nl_j[m] = j
+                        h = 0.0
+                        f1 = 0.0
+                        f2 = 0.0
+                        if i + 1 < old_start.shape[0]:
+                            for k in range(old_start[i], old_start[i + 1]):
+                                if old_j[k] == j:
+                                    h = old_hist[k]
+                                    f1 = old_fn[k]
+                                    f2 = old_ft[k]
+                                    break
+                        nl_hist[m] = h
+                        nl_fn[m] = f1
+                        nl_ft[m] = f2
+                        m += 1
+    new_start[n] = m
+    return nl_j, nl_hist, nl_fn, nl_ft
+
+
+@njit
+def _grow_int(a, cap):
+    b = np.empty(cap, a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+@njit
+def _grow_float(a, cap):
+    b = np.empty(cap, a.dtype)
+    b[: a.shape[0]] = a
+    return b
+
+
+# --------------------------------------------------------------------------------------------
+# Forces
+# --------------------------------------------------------------------------------------------
+
+@njit
+def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
+                   pos, vel, omega, force, torque, radius, cmass,
+                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft):
+    """Zero and accumulate all contact forces and torques (grain-grain, grain-body, walls).
+
+    Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; they move
+    with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``) and friction
+    ``mu_w``. Histories advance by ``v_t * dt_hist`` (0 to evaluate without advancing).
+
+    Returns:
+        (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
+    """
+    n = pos.shape[0]
+    for i in range(n):
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+        torque[i] = 0.0
+    max_ovr = 0.0
+    arg = -1
+    xr = xw + box_w
+    for i in range(n):
+        xi = pos[i, 0]
+        zi = pos[i, 1]
+        ri = radius[i]
+        vxi = vel[i, 0]
+        vzi = vel[i, 1]
+        wi = omega[i]
+        mi = cmass[i]
+        fxi = 0.0
+        fzi = 0.0
+        ti = 0.0
+        # walls: 0 left (n = +x), 1 right (n = -x), 2 floor (n = +z)
+        for w in range(3):
+            if w == 0:
+                d = xi - xw
+                nx = 1.0
+                nz = 0.0
+            elif w == 1:
+                d = xr - xi
+                nx = -1.0
+                nz = 0.0
+            else:
+                d = zi
+                nx = 0.0
+                nz = 1.0
+            delta = ri - d
+            if delta <= 0.0:
+                whist[i, w] = 0.0
+                continue
+            ovr = delta / ri
+            if ovr > max_ovr:
+                max_ovr = ovr
+                arg = i
+            vrx = vxi - vw
+            vn = vrx * nx + vzi * nz
+            vt = vzi * nx - vrx * nz - ri * wi
+            fn = normal_force(kn, gn, mi, delta, vn)
+            ft, xi_t = tangential_force(kt, gt, mu_w, mi, fn, whist[i, w], vt, dt_hist)
+            whist[i, w] = xi_t
+            wfn[i, w] = fn
+            wft[i, w] = ft
+            fxi += fn * nx - ft * nz
+            fzi += fn * nz + ft * nx
+            ti -= ri * ft
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = nl_j[k]
+            dx = xi - pos[j, 0]
+            dz = zi - pos[j, 1]
+            rj = radius[j]
+            rs = ri + rj
+            rsq = dx * dx + dz * dz
+            if rsq >= rs * rs:
+                nl_hist[k] = 0.0
+                continue
+            r = math.sqrt(rsq)
+            rinv = 1.0 / r
+            nx = dx * rinv
+            nz = dz * rinv
+            delta = rs - r
+            ovr = delta / min(ri, rj)
+            if ovr > max_ovr:
+                max_ovr = ovr
+                arg = i
+            vrx = vxi - vel[j, 0]
+            vrz = vzi - vel[j, 1]
+            vn = vrx * nx + vrz * nz
+            vt = vrz * nx - vrx * nz - (ri * wi + rj * omega[j])
+            mj = cmass[j]
+            meff = mi * mj / (mi + mj)
+            fn = normal_force(kn, gn, meff, delta, vn)
+            ft, xi_t = tangential_force(kt, gt, mu, meff, fn, nl_hist[k], vt, dt_hist)
+            nl_hist[k] = xi_t
+            nl_fn[k] = fn
+            nl_ft[k] = ft
+            fx = fn * nx - ft * nz
+            fz = fn * nz + ft * nx
+            fxi += fx
+            fzi += fz
+            ti -= ri * ft
+            force[j, 0] -= fx
+            force[j, 1] -= fz
+            torque[j] -= rj * ft
+        force[i, 0] += fxi
+        force[i, 1] += fzi
+        torque[i] += ti
+    return max_ovr, arg
+
+
+@njit
+def body_sums(ng, pos, force, torque, body, bpos, bforce, btorque):
+    """Net force and torque about each body's centre of mass from its members (N, N m).
+
+    ``tau_b = sum_m (x_m - X_b) x f_m + tau_m`` (member torque from friction at its surface).
+    """
+    for b in range(bforce.shape[0]):
+        bforce[b, 0] = 0.0
+        bforce[b, 1] = 0.0
+        btorque[b] = 0.0
+    for i in range(ng, pos.shape[0]):
+        b = body[i]
+        fx = force[i, 0]
+        fz = force[i, 1]
+        bforce[b, 0] += fx
+        bforce[b, 1] += fz
+        btorque[b] += (pos[i, 0] - bpos[b, 0]) * fz - (pos[i, 1] - bpos[b, 1]) * fx + torque[i]
+
+
+@njit
+def place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg):
+    """Member positions and velocities from their body: ``x = X + R(theta) o``, ``v = V + Omega x r``."""
+    nb = bpos.shape[0]
+    cs = np.empty(nb)
+    sn = np.empty(nb)
+    for b in range(nb):
+        cs[b] = math.cos(bang[b])
+        sn[b] = math.sin(bang[b])
+    for i in range(ng, pos.shape[0]):
+        b = body[i]
+        ox = offs[i, 0]
+        oz = offs[i, 1]
+        rx = cs[b] * ox - sn[b] * oz
+        rz = sn[b] * ox + cs[b] * oz
+        pos[i, 0] = bpos[b, 0] + rx
+        pos[i, 1] = bpos[b, 1] + rz
+        vel[i, 0] = bvel[b, 0] - bomg[b] * rz
+        vel[i, 1] = bvel[b, 1] + bomg[b] * rx
+        omega[i] = bomg[b]
+
+
+# --------------------------------------------------------------------------------------------
+# Time stepping
+# --------------------------------------------------------------------------------------------
+
+@njit
+def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ovr_allowed,
+              wall_x, wall_v, ng,
+              pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
+              bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
+              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref):
+    """Advance ``n_steps`` steps of velocity Verlet (kick-drift-kick) for grains and bodies.
+
+    Per step: ``v += dt/2 (F/m + g)``, ``omega += dt/2 tau/I``; ``x += dt v`` (bodies:
+    ``X += dt V``, ``theta += dt Omega``, members placed rigidly); walls moved to
+    ``wall_x[k]``; Verlet list rebuilt if any particle moved more than skin/2; forces at the
+    new positions; second half kick. Forces on entry must be those of the entry state.
+
+    Returns:
+        (status, steps_done, particle, value, max_overlap, n_rebuilds, nl_j, nl_hist, nl_fn, nl_ft)
+    """
+    n = pos.shape[0]
+    nb = bpos.shape[0]
+    h = 0.5 * dt
+    lim = 0.25 * skin * skin
+    max_seen = 0.0
+    rebuilds = 0
+    for step in range(n_steps):
+        need = False
+        for i in range(ng):
+            im = inv_mass[i]
+            vx = vel[i, 0] + h * (force[i, 0] * im + gx)
+            vz = vel[i, 1] + h * (force[i, 1] * im + gz)
+            vel[i, 0] = vx
+            vel[i, 1] = vz
+            omega[i] += h * torque[i] * inv_inertia[i]
+            x = pos[i, 0] + dt * vx
+            z = pos[i, 1] + dt * vz
+            pos[i, 0] = x
+            pos[i, 1] = z
+            dx = x - xref[i, 0]
+            dz = z - xref[i, 1]
+            if not (dx * dx + dz * dz < lim):
+                need = True
+        if nb > 0:
+            for b in range(nb):
+                bvel[b, 0] += h * (bforce[b, 0] * binv_m[b] + gx)
+                bvel[b, 1] += h * (bforce[b, 1] * binv_m[b] + gz)
+                bomg[b] += h * btorque[b] * binv_i[b]
+                bpos[b, 0] += dt * bvel[b, 0]
+                bpos[b, 1] += dt * bvel[b, 1]
+                bang[b] += dt * bomg[b]
+            place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
+            for i in range(ng, n):
+                dx = pos[i, 0] - xref[i, 0]
+                dz = pos[i, 1] - xref[i, 1]
+                if not (dx * dx + dz * dz < lim):
+                    need = True
+        if need:
+            for i in range(n):
+                if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
+                        and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
+                    return (UNSTABLE_NAN, step, i, np.nan, max_seen, rebuilds,
+                            nl_j, nl_hist, nl_fn, nl_ft)
+            old_start = nl_start.copy()
+            nl_j, nl_hist, nl_fn, nl_ft = build_neighbors(
+                pos, radius, body, skin, old_start, nl_j, nl_hist, nl_fn, nl_ft, nl_start,
+                nl_j.shape[0])
+            xref[:, :] = pos
+            rebuilds += 1
+        ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, box_w, wall_x[step], wall_v[step],
+                                  pos, vel, omega, force, torque, radius, cmass,
+                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft)
+        if ovr > max_seen:
+            max_seen = ovr
+        if ovr > max_ovr_allowed:
+            return (UNSTABLE_OVERLAP, step, arg, ovr, max_seen, rebuilds,
+                    nl_j, nl_hist, nl_fn, nl_ft)
+        for i in range(ng):
+            im = inv_mass[i]
+            vel[i, 0] += h * (force[i, 0] * im + gx)
+            vel[i, 1] += h * (force[i, 1] * im + gz)
+            omega[i] += h * torque[i] * inv_inertia[i]
+        if nb > 0:
+            body_sums(ng, pos, force, torque, body, bpos, bforce, btorque)
+            for b in range(nb):
+                bvel[b, 0] += h * (bforce[b, 0] * binv_m[b] + gx)
+                bvel[b, 1] += h * (bforce[b, 1] * binv_m[b] + gz)
+                bomg[b] += h * btorque[b] * binv_i[b]
+    if nb > 0:
+        place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
+    for i in range(n):
+        if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
+                and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
+            return (UNSTABLE_NAN, n_steps - 1, i, np.nan, max_seen, rebuilds,
+                    nl_j, nl_hist, nl_fn, nl_ft)
+    return OK, n_steps, -1, 0.0, max_seen, rebuilds, nl_j, nl_hist, nl_fn, nl_ft
+
+
+@njit
+def kinetic_energy(ng, vel, omega, mass, inertia, bvel, bomg, bmass, binertia):
+    """Total kinetic energy ``sum 1/2 m v^2 + 1/2 I omega^2`` of grains and bodies, J."""
+    e = 0.0
+    for i in range(ng):
+        e += 0.5 * mass[i] * (vel[i, 0] ** 2 + vel[i, 1] ** 2) + 0.5 * inertia[i] * omega[i] ** 2
+    for b in range(bvel.shape[0]):
+        e += 0.5 * bmass[b] * (bvel[b, 0] ** 2 + bvel[b, 1] ** 2) + 0.5 * binertia[b] * bomg[b] ** 2
+    return e

@@ -1,0 +1,185 @@
+"""Bed preparation (SPEC sections 2 and 4): deposit, settle, place and release an intruder.
+
+``deposit`` puts grains at random, without overlap, in the fill region (random sequential
+addition from a seeded ``numpy.random.Generator``); ``settle`` runs with the walls at rest
+until the total kinetic energy is below a threshold, and raises :class:`SettlingTimeout` if
+that takes longer than the guard; ``place_body`` puts a body's lowest point 1 mm above the
+local bed surface, bottom horizontal, and releases it.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ._jit import njit
+from .body import RigidBody
+from .errors import SettlingTimeout
+from .params import BedParams, ContactParams, Preset, SolverParams
+from .simulation import Simulation
+
+
+@njit
+def _rsa(cand, radii, x0, x1, z0, z1, out):
+    """Accept candidates in order when they overlap nothing placed before (grid-accelerated).
+
+    Returns the number of grains placed and the number of candidates used.
+    """
+    n = radii.shape[0]
+    rmax = radii.max()
+    cell = 2.0 * rmax
+    ncx = int((x1 - x0) / cell) + 1
+    ncz = int((z1 - z0) / cell) + 1
+    head = np.full(ncx * ncz, -1, np.int64)
+    nxt = np.full(n, -1, np.int64)
+    placed = 0
+    used = 0
+    for c in range(cand.shape[0]):
+        if placed == n:
+            break
+        used += 1
+        r = radii[placed]
+        x = x0 + r + cand[c, 0] * (x1 - x0 - 2 * r)
+        z = z0 + r + cand[c, 1] * (z1 - z0 - 2 * r)
+        cx = int((x - x0) / cell)
+        cz = int((z - z0) / cell)
+        ok = True
+        for gz in range(max(cz - 1, 0), min(cz + 2, ncz)):
+            for gx in range(max(cx - 1, 0), min(cx + 2, ncx)):
+                k = head[gz * ncx + gx]
+                while k >= 0:
+                    dx = x - out[k, 0]
+                    dz = z - out[k, 1]
+                    rr = r + radii[k]
+                    if dx * dx + dz * dz < rr * rr:
+                        ok = False
+                        break
+                    k = nxt[k]
+                if not ok:
+                    break
+            if not ok:
+                break
+        if ok:
+            out[placed, 0] = x
+            out[placed, 1] = z
+            ci = cz * ncx + cx
+            nxt[placed] = head[ci]
+            head[ci] = placed
+            placed += 1
+    return placed, used
+
+
+def deposit(bed: BedParams, seed: int, max_candidates_per_grain: int = 2000
+            ) -> tuple[np.ndarray, np.ndarray]:
+    """Random non-overlapping grain centres in ``[0, box_width] x [0, fill_height]``.
+
+    Radii are uniform in ``[r_min, r_max]``. Deterministic for a given ``seed``.
+
+    Returns:
+        (positions (n, 2), radii (n,)), m.
+
+    Raises:
+        ValueError: the grains could not be placed (fill region too small).
+    """
+    rng = np.random.default_rng(seed)
+    radii = rng.uniform(bed.r_min, bed.r_max, bed.n_grains)
+    out = np.zeros((bed.n_grains, 2))
+    cand = rng.random((max_candidates_per_grain * bed.n_grains, 2))
+    placed, _ = _rsa(cand, radii, 0.0, bed.box_width, 0.0, bed.fill_height, out)
+    if placed < bed.n_grains:
+        raise ValueError(f"only {placed} of {bed.n_grains} grains fit the fill region "
+                         f"{bed.box_width} m x {bed.fill_height} m; enlarge fill_height")
+    return out, radii
+
+
+def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval: float = 0.01,
+           progress: bool = False, what: str = "bed", min_time: float = 0.0) -> float:
+    """Run with the current wall motion until the kinetic energy is below ``ke_threshold`` (J).
+
+    The test is made every ``check_interval`` simulated seconds, after at least ``min_time``.
+
+    Returns:
+        The simulated time spent, s.
+
+    Raises:
+        SettlingTimeout: not settled after ``max_time`` simulated seconds.
+    """
+    every = max(1, round(check_interval / sim.dt))
+    t0 = sim.time
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=max_time, desc=f"settling {what}", unit="sim s", leave=False,
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.2f} sim s [{elapsed}<{remaining}]")
+    try:
+        while True:
+            sim.advance(every)
+            elapsed = sim.time - t0
+            if bar is not None:
+                bar.update(sim.dt * every)
+                bar.set_postfix(ke=f"{sim.kinetic_energy():.2e} J")
+            if elapsed >= min_time and sim.kinetic_energy() < ke_threshold:
+                return elapsed
+            if elapsed >= max_time:
+                raise SettlingTimeout(
+                    f"{what} not settled after {elapsed:.3f} s of simulated time: kinetic energy "
+                    f"{sim.kinetic_energy():.3e} J > threshold {ke_threshold:.1e} J")
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def prepare_bed(preset: Preset, seed: int, progress: bool = False) -> Simulation:
+    """Deposit and settle a bed of ``preset`` from ``seed`` (walls at rest)."""
+    pos, rad = deposit(preset.bed, seed)
+    sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad)
+    settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
+           progress=progress, what="bed", min_time=_fall_time(preset.bed.fill_height))
+    return sim
+
+
+def _fall_time(height: float) -> float:
+    return math.sqrt(2.0 * height / 9.81)
+
+
+def surface_height(sim: Simulation, x0: float, x1: float) -> float:
+    """Top of the highest grain whose disk reaches into the column ``[x0, x1]``, m."""
+    g = slice(0, sim.n_grains)
+    x = sim.pos[g, 0]
+    r = sim.radius[g]
+    sel = (x + r > x0) & (x - r < x1)
+    if not sel.any():
+        return 0.0
+    return float(np.max(sim.pos[g, 1][sel] + r[sel]))
+
+
+def place_body(sim: Simulation, body: RigidBody, x_center: float, mass: float,
+               gap: float = 1e-3) -> int:
+    """Put ``body`` with its lowest point ``gap`` (m) above the local bed surface, at rest.
+
+    ``x_center`` is the x of the body's centre of mass. Returns the body's index.
+    """
+    bottom = body.sites[:, 1].min() - body.particle_radius
+    half_w = 0.5 * body.width()
+    xc_site = body.centroid
+    left = x_center + (body.sites[:, 0].min() - xc_site[0]) - body.particle_radius
+    right = left + 2 * half_w
+    top = surface_height(sim, left, right)
+    z_com = top + gap + (xc_site[1] - bottom)
+    return sim.add_body(body, (x_center, z_com), mass)
+
+
+def release_and_settle(sim: Simulation, preset: Preset, progress: bool = False) -> float:
+    """Let a freshly placed body fall and settle to ``preset.ke_threshold`` (with its guard)."""
+    return settle(sim, preset.ke_threshold, preset.body_settle_max_time,
+                  preset.settle_check_interval, progress=progress, what="intruder",
+                  min_time=0.02)
+
+
+def new_solver(contact: ContactParams, bed: BedParams, fraction: float = 1.0 / 50.0,
+               **kw) -> SolverParams:
+    """SolverParams with the study's dt rule ``dt = fraction * t_c(study)`` at the smallest m_eff."""
+    from .params import smallest_m_eff, time_step
+    return SolverParams(dt=time_step(contact.kn, smallest_m_eff(bed), contact.gamma_n, fraction),
+                        **kw)

@@ -1,0 +1,71 @@
+"""Named parameter sets (``PRESETS``) with their numbers and what each trades.
+
+- ``paper``: SPEC sections 2-5 exactly. k_n = 1.2e7 N/m, dt = t_c/50 ~ 2.7e-8 s, 4000 grains
+  in a 30 cm box, 8 s of shaking: ~3e8 steps, for big machines.
+- ``fast``: the default for design search (one evaluation <= 60 s here).
+- ``tiny``: tests and smoke runs (one evaluation <= 5 s here after compilation).
+
+Softer presets keep the contact law's form and every dimensionless ratio the study fixes:
+k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3, the restitution coefficient of every pair
+(gamma_n rescaled with sqrt(k_n), :func:`dem.params.rescale_damping`), dt = t_c/50, the
+grain size distribution and density. What they change is written in each preset's
+``trades`` and measured by ``python -m dem.bench --presets``.
+"""
+
+from __future__ import annotations
+
+from .params import BedParams, ContactParams, Preset, ShakeParams, SolverParams, smallest_m_eff, time_step
+
+
+def _solver(contact: ContactParams, bed: BedParams, **kw) -> SolverParams:
+    dt = time_step(contact.kn, smallest_m_eff(bed), contact.gamma_n, 1.0 / 50.0)
+    return SolverParams(dt=dt, **kw)
+
+
+def make_preset(name: str, kn: float, bed: BedParams, shake: ShakeParams, description: str,
+                trades: str, max_overlap_ratio: float, **kw) -> Preset:
+    """A preset with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
+    contact = ContactParams.study(kn)
+    solver = _solver(contact, bed, max_overlap_ratio=max_overlap_ratio)
+    return Preset(name=name, contact=contact, bed=bed, solver=solver, shake=shake,
+                  description=description, trades=trades, **kw)
+
+
+PAPER = make_preset(
+    "paper", 1.2e7, BedParams(4000, 1.0e-3, 1.5e-3, 1050.0, 0.30, 0.25),
+    ShakeParams(gamma=1.0, frequency=5.0, duration=8.0, ramp_periods=1.0),
+    description="The study exactly (SPEC sections 2-5): kn = 1.2e7 N/m, kt = 2/7 kn, "
+                "gamma_n = 12 1/s, gamma_t = 1.2 1/s, mu = 0.3, dt = t_c/50 = 2.7e-8 s, "
+                "4000 grains of r in [1, 1.5] mm, 30 cm box, 8 s (40 periods) at 5 Hz.",
+    trades="nothing: ~3e8 steps per run, hours to days of CPU",
+    max_overlap_ratio=0.05, settle_max_time=5.0, body_settle_max_time=3.0)
+
+FAST = make_preset(
+    "fast", 1.2e4, BedParams(1000, 1.0e-3, 1.5e-3, 1050.0, 0.12, 0.11),
+    ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
+    description="Default for design search: kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
+                "8.5e-7 s), 1000 grains in a 12 cm box (bed ~5 cm deep), 1 s (5 periods).",
+    trades="kn 1000x softer (largest overlap measured below 1% of r_min while shaking at "
+           "Gamma = 1.5, see README); box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; "
+           "5 periods instead of 40, so h and theta are early-time values",
+    max_overlap_ratio=0.1, settle_max_time=5.0, body_settle_max_time=2.0)
+
+TINY = make_preset(
+    "tiny", 4.0e3, BedParams(300, 1.0e-3, 1.5e-3, 1050.0, 0.10, 0.05),
+    ShakeParams(gamma=1.0, frequency=5.0, duration=0.2, ramp_periods=0.5),
+    description="Tests and smoke runs: kn = 4e3 N/m (dt = 1.5e-6 s), 300 grains in a 10 cm "
+                "box (bed ~2 cm deep), 0.2 s of shaking (one period, half of it ramp).",
+    trades="kn 3000x softer (overlaps of a few % of r_min), a bed shallower than the "
+           "intruder is tall, one period, settling threshold 1e-6 J: for code paths, not for "
+           "physics",
+    max_overlap_ratio=0.2, ke_threshold=1e-6, settle_max_time=5.0, body_settle_max_time=1.0)
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY)}
+
+
+def get_preset(name: str) -> Preset:
+    """The preset called ``name``; unknown names raise ValueError listing the known ones."""
+    try:
+        return PRESETS[name]
+    except KeyError:
+        raise ValueError(f"unknown preset {name!r}; known presets: {', '.join(PRESETS)}") from None
