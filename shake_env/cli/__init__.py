@@ -1,0 +1,52 @@
+"""``shake-env`` command line: one sub-command per module of this package.
+
+Each sub-command module defines ``add_parser(subparsers) -> argparse.ArgumentParser`` and
+sets ``func=run`` on its parser, where ``run(args) -> int`` does the work. Modules are
+imported lazily so that ``shake-env --help`` stays fast.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+COMMANDS = {
+    "evaluate": "shake_env.cli.evaluate",
+    "prepare-beds": "shake_env.cli.prepare_beds",
+    "plot": "shake_env.cli.plot",
+    "optimize": "shake_env.cli.optimize",
+    "train": "shake_env.cli.train",
+}
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The top-level parser with every sub-command that can be imported."""
+    parser = argparse.ArgumentParser(
+        prog="shake-env",
+        description="Foundation design under earthquake shaking on a quasi-2D DEM granular bed. "
+                    "Units: lengths in mm on the command line, time in s, accelerations in g.")
+    sub = parser.add_subparsers(dest="command", metavar="COMMAND")
+    for name, module in COMMANDS.items():
+        try:
+            mod = importlib.import_module(module)
+        except ModuleNotFoundError as exc:
+            if exc.name == module:
+                continue
+            raise
+        mod.add_parser(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Entry point of the ``shake-env`` console script."""
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "func", None):
+        parser.print_help()
+        return 2
+    return int(args.func(args) or 0)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
