@@ -59,9 +59,8 @@ def block_on_floor(contact: dem.ContactParams, gravity, nx: int = 8, nz: int = 3
                    x0: float | None = None):
     """A flat-bottomed rectangular rigid body resting on the floor at its static overlap.
 
-    The simulation has a single grain parked far away (the engine needs at least the
-    bed's radius range); it never touches anything under gravity (0, g_z) ... it is placed on
-    the floor far from the block, so it only adds a decoupled contact with the floor.
+    The simulation also holds one grain (the engine is built around a bed), placed on the
+    floor at 0.9 box_width, down-slope of the block: it never reaches the block.
 
     The body's bottom row of ``nx`` particles rests on the floor with the overlap
     ``delta = M |g_z| / (nx k_n)`` that carries its weight, so it starts in equilibrium.
@@ -73,7 +72,7 @@ def block_on_floor(contact: dem.ContactParams, gravity, nx: int = 8, nz: int = 3
     bed = bed_params([r_grain], box_width=box_width)
     sol = solver(contact, bed, fraction, gravity=gravity)
     xg = 0.9 * box_width
-    sim = dem.Simulation(contact, bed, sol, np.array([[xg, 0.5 * box_width]]), np.array([r_grain]))
+    sim = dem.Simulation(contact, bed, sol, np.array([[xg, r_grain]]), np.array([r_grain]))
     body = dem.rectangle_body(nx, nz)
     delta = mass * abs(gravity[1]) / (nx * contact.kn)
     bottom_to_com = body.centroid[1] - body.sites[:, 1].min() + body.particle_radius
