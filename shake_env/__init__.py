@@ -1,0 +1,35 @@
+"""shake_env: foundation design under earthquake shaking, as a Gymnasium environment.
+
+Importing the package registers ``shake_env/FoundationDesign-v0`` (and the alias
+``FoundationDesign-v0``, so ``gym.make("shake_env:FoundationDesign-v0")`` works without a
+prior import). The plain Python API, same code path as the environment's ``step``::
+
+    from shake_env import Design, evaluate
+    result = evaluate(Design.ring(), "study-gamma-1.0", seed=0, preset="fast")
+    result.metrics["final_tilt_deg"], result.metrics["final_sink_mm"], result.reward
+"""
+
+from __future__ import annotations
+
+from importlib import metadata as _metadata
+
+import gymnasium as _gym
+
+from .design import ActionSpace, Design
+from .evaluate import Recorder, Result, evaluate
+from .reward import RewardConfig
+from .scenarios import SCENARIOS, Scenario, get_scenario
+
+try:
+    __version__ = _metadata.version("shake-env")
+except _metadata.PackageNotFoundError:  # pragma: no cover - not installed
+    __version__ = "0.1.0"
+
+ENV_ID = "shake_env/FoundationDesign-v0"
+
+for _id in (ENV_ID, "FoundationDesign-v0"):
+    if _id not in _gym.registry:
+        _gym.register(id=_id, entry_point="shake_env.env:FoundationDesignEnv")
+
+__all__ = ["ENV_ID", "SCENARIOS", "ActionSpace", "Design", "Recorder", "Result", "RewardConfig",
+           "Scenario", "__version__", "evaluate", "get_scenario"]

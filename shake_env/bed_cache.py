@@ -1,0 +1,178 @@
+"""On-disk cache of settled beds (the expensive, reusable part of an evaluation).
+
+A bed is identified by the preset's parameters and the bed seed. Its file is
+``<cache_dir>/<preset>-<key>-seed<seed>.npz`` (a :func:`dem.save_snapshot` snapshot) with a
+sidecar ``.sha256`` holding the SHA-256 of the snapshot's bytes. ``key`` hashes everything
+that determines the settled bed: the physics parameters (:func:`dem.params_hash`), the
+settling protocol (threshold, guard, check interval), the dem version and this cache's
+format version.
+
+Safety:
+
+- writes are atomic: the snapshot and the sidecar are written to temporary files in the
+  cache folder and renamed into place (snapshot first, sidecar last);
+- several processes filling the cache at once: building a bed takes an exclusive lock on
+  ``<file>.lock`` (``fcntl.flock``), so one process builds while the others wait and then
+  read its result; without ``fcntl`` (not POSIX) races only cost duplicate work because
+  every writer produces identical bytes;
+- a file whose bytes do not match its sidecar, a missing sidecar, an unreadable file or
+  one made with other parameters (:class:`dem.SnapshotMismatch`) is never used: it is
+  rebuilt and overwritten.
+
+Cache folder: the ``cache_dir`` argument, else ``$SHAKE_ENV_CACHE``, else
+``~/.cache/shake_env/beds``.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import hashlib
+import json
+import os
+import tempfile
+import warnings
+import zipfile
+from pathlib import Path
+
+import dem
+
+CACHE_FORMAT = 1
+ENV_VAR = "SHAKE_ENV_CACHE"
+
+
+def cache_root(cache_dir: str | os.PathLike | None = None) -> Path:
+    """The cache folder: ``cache_dir``, else ``$SHAKE_ENV_CACHE``, else ``~/.cache/shake_env/beds``."""
+    if cache_dir is not None:
+        return Path(cache_dir).expanduser()
+    env = os.environ.get(ENV_VAR)
+    if env:
+        return Path(env).expanduser()
+    return Path.home() / ".cache" / "shake_env" / "beds"
+
+
+def bed_key(preset: dem.Preset) -> str:
+    """Hash (16 hex) of everything that determines a settled bed of ``preset``."""
+    protocol = {"physics": dem.params_hash(preset.contact, preset.bed, preset.solver),
+                "bed": dataclasses.asdict(preset.bed),
+                "ke_threshold": preset.ke_threshold, "settle_max_time": preset.settle_max_time,
+                "settle_check_interval": preset.settle_check_interval,
+                "dem": dem.__version__, "format": CACHE_FORMAT}
+    text = json.dumps(protocol, sort_keys=True, default=repr)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def bed_path(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> Path:
+    """Where the settled bed of ``(preset, seed)`` lives."""
+    _check_seed(seed)
+    return cache_root(cache_dir) / f"{preset.name}-{bed_key(preset)}-seed{int(seed)}.npz"
+
+
+def _check_seed(seed) -> None:
+    if isinstance(seed, bool) or (not isinstance(seed, int) and not hasattr(seed, "__index__")):
+        raise ValueError(f"bed seed must be an integer >= 0, got {seed!r}")
+    if int(seed) < 0:
+        raise ValueError(f"bed seed = {seed} is outside the allowed range [0, inf)")
+
+
+def _digest(path: Path) -> str:
+    h = hashlib.sha256()
+    with path.open("rb") as fh:
+        for block in iter(lambda: fh.read(1 << 20), b""):
+            h.update(block)
+    return h.hexdigest()
+
+
+def _sidecar(path: Path) -> Path:
+    return path.with_suffix(path.suffix + ".sha256")
+
+
+def _try_load(path: Path, preset: dem.Preset, quiet: bool = False) -> dem.Simulation | None:
+    """Load a verified cached bed, or None (with a warning when a file was bad, unless quiet)."""
+    side = _sidecar(path)
+    if not path.exists():
+        return None
+    try:
+        want = side.read_text().strip()
+        if _digest(path) != want:
+            raise ValueError("content hash does not match its .sha256 sidecar")
+        sim = dem.load_snapshot(path, preset.contact, preset.bed, preset.solver)
+        if sim.n_grains != preset.bed.n_grains or sim.bodies:
+            raise ValueError("snapshot is not a bare bed of this preset")
+        return sim
+    except (OSError, ValueError, KeyError, EOFError, zipfile.BadZipFile, dem.SnapshotMismatch) as exc:
+        if not quiet:
+            warnings.warn(f"ignoring bad cached bed {path} ({exc}); rebuilding it", RuntimeWarning,
+                          stacklevel=3)
+        return None
+
+
+@contextlib.contextmanager
+def _locked(path: Path):
+    path.parent.mkdir(parents=True, exist_ok=True)
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        yield
+        return
+    with open(path.with_suffix(path.suffix + ".lock"), "a+") as fh:
+        fcntl.flock(fh.fileno(), fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(fh.fileno(), fcntl.LOCK_UN)
+
+
+def _write_atomic_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+
+
+def store_bed(sim: dem.Simulation, path: Path) -> None:
+    """Write a bed snapshot and its hash sidecar atomically."""
+    dem.save_snapshot(sim, path)  # temp file + rename inside dem
+    _write_atomic_text(_sidecar(path), _digest(path) + "\n")
+
+
+def load_bed(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None,
+             progress: bool = False) -> dem.Simulation:
+    """A fresh :class:`dem.Simulation` of the settled bed ``(preset, seed)``, built if needed.
+
+    Each call returns an independent simulation (loaded from disk), so callers may modify it.
+    """
+    path = bed_path(preset, seed, cache_dir)
+    sim = _try_load(path, preset, quiet=True)  # fast path, no lock; a writer may be mid-way
+    if sim is not None:
+        return sim
+    with _locked(path):
+        sim = _try_load(path, preset) if path.exists() else None  # another process may have built it
+        if sim is not None:
+            return sim
+        built = dem.prepare_bed(preset, int(seed), progress=progress)
+        store_bed(built, path)
+    # return what was written, so the first and every later call start from identical bytes
+    return dem.load_snapshot(path, preset.contact, preset.bed, preset.solver)
+
+
+def prepare_beds(preset: dem.Preset, seeds, cache_dir: str | os.PathLike | None = None,
+                 progress: bool = False) -> list[Path]:
+    """Make sure the beds of ``seeds`` are cached; returns their paths."""
+    out = []
+    for s in seeds:
+        load_bed(preset, s, cache_dir, progress=progress)
+        out.append(bed_path(preset, s, cache_dir))
+    return out
+
+
+def is_cached(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> bool:
+    """Whether a verified bed of ``(preset, seed)`` is in the cache."""
+    path = bed_path(preset, seed, cache_dir)
+    side = _sidecar(path)
+    return path.exists() and side.exists() and _digest(path) == side.read_text().strip()

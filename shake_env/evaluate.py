@@ -1,0 +1,301 @@
+"""One design evaluation: bed, building, settle, shake, measure, score.
+
+:func:`evaluate` is the plain Python API for black-box users and the code path of
+``FoundationDesign-v0.step``. The protocol is the study's (SPEC section 4):
+
+1. load the settled bed ``(preset, seed)`` from the cache (:mod:`shake_env.bed_cache`);
+2. build the design's lattice body; give it the mass ``M = rho_rel rho_eff d_mean A`` (bulk
+   density ``rho_rel`` times the bed's effective density, :meth:`dem.RigidBody.mass_for_density`);
+3. place it at the centre of the box, lowest point 1 mm above the local surface, bottom
+   horizontal (:func:`dem.place_body`); release it and let it settle below the preset's
+   kinetic-energy threshold;
+4. shake the box as the scenario says; h and theta count from the start of shaking
+   (:func:`dem.observe.mark_shake_start`) and are sampled every ``1/sample_rate`` s;
+5. metrics and reward (:mod:`shake_env.reward`).
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Any, Protocol
+
+import numpy as np
+
+import dem
+from dem import observe as ob
+
+from . import bed_cache
+from .design import Design
+from .params_check import check_number
+from .reward import RewardConfig
+from .scenarios import Scenario, get_scenario
+
+
+class Recorder(Protocol):
+    """What :func:`evaluate` calls to record a run (``shake_env.viz.RerunRecorder`` implements it)."""
+
+    frame_rate: float
+
+    def start(self, sim: dem.Simulation, info: dict) -> None:
+        """The intruder is placed, before release."""
+
+    def frame(self, sim: dem.Simulation, phase: str) -> None:
+        """One frame, phase "release" or "shake"."""
+
+    def finish(self, result: Result) -> None:
+        """The run is over."""
+
+
+@dataclass
+class Result:
+    """The outcome of one evaluation.
+
+    Attributes:
+        design: the evaluated design.
+        scenario: the scenario's name.
+        seed: bed seed.
+        preset: preset name.
+        metrics: scalar metrics (units in the names): ``final_tilt_deg`` (signed, counter-
+            clockwise +), ``max_tilt_deg`` (largest |theta| while shaking), ``final_sink_mm``
+            and ``max_sink_mm`` (downward displacement of the main body's geometric centre
+            since shaking began), ``release_tilt_deg`` / ``release_sink_mm`` (tilt at the
+            start of shaking, drop from placement to the start of shaking),
+            ``max_overlap_ratio`` (largest overlap / min radius seen by the simulation,
+            bed preparation included), ``wall_time_s``, ``shake_time_s``,
+            ``release_time_s`` (simulated), ``n_particles``, ``mass_kg``,
+            ``density_ratio``, ``bed_effective_density`` (kg/m^3), ``peak_accel_g``.
+        reward: scalar reward (see :class:`shake_env.reward.RewardConfig`).
+        reward_terms: the non-negative cost of each objective (tilt, sink, material).
+        t: sample times since shaking began, s.
+        h_mm: h(t), mm.
+        theta_deg: theta(t), degrees.
+        resolved_scenario: the concrete scenario that was run (ranges drawn).
+        segment_torques: torque about the centre of mass on each named segment at the end, N m.
+    """
+
+    design: Design
+    scenario: str
+    seed: int
+    preset: str
+    metrics: dict[str, float]
+    reward: float
+    reward_terms: dict[str, float]
+    t: np.ndarray
+    h_mm: np.ndarray
+    theta_deg: np.ndarray
+    resolved_scenario: Scenario | None = None
+    segment_torques: dict[str, float] = field(default_factory=dict)
+
+    def to_dict(self) -> dict[str, Any]:
+        """Flat JSON-able dict: design fields ``design_*``, metrics, reward terms ``reward_*``."""
+        from . import __version__
+
+        out: dict[str, Any] = {f"design_{k}": v for k, v in self.design.to_dict().items()}
+        out.update({k: float(v) for k, v in self.metrics.items()})
+        out["reward"] = float(self.reward)
+        out.update({f"reward_{k}": float(v) for k, v in self.reward_terms.items()})
+        out["scenario"] = self.scenario
+        sc = self.resolved_scenario
+        if sc is not None:
+            out["scenario_kind"] = sc.kind
+            if sc.kind == "sinusoid":
+                out["scenario_gamma"] = sc.gamma
+                out["scenario_frequency_hz"] = sc.frequency
+            else:
+                out["scenario_pga_g"] = sc.pga_g
+                out["scenario_motion_seed"] = sc.motion_seed
+        out["seed"] = int(self.seed)
+        out["preset"] = self.preset
+        out["version"] = __version__
+        return out
+
+
+def resolve_preset(preset: str | dem.Preset) -> dem.Preset:
+    """A :class:`dem.Preset` from a name or a preset."""
+    if isinstance(preset, dem.Preset):
+        return preset
+    return dem.get_preset(preset)
+
+
+def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) -> tuple[float, float]:
+    """Body mass for a bulk density ``density_ratio`` times the bed's effective density.
+
+    Returns:
+        (mass kg, bed effective density kg/m^3): ``M = rho_rel rho_eff d_mean N p^2``.
+    """
+    rho_eff = ob.effective_density(sim)
+    d_mean = 2.0 * float(np.mean(sim.radius[: sim.n_grains]))
+    return body.mass_for_density(density_ratio * rho_eff * d_mean), rho_eff
+
+
+def _advance_with_events(sim: dem.Simulation, n_steps: int, events: list[tuple[int, Any]],
+                         bar=None) -> None:
+    """Advance ``n_steps``, calling each ``fn(rel_step)`` every ``k`` steps (relative to now)."""
+    start = sim.step
+    nxt = [k for k, _ in events]
+    done = 0
+    while done < n_steps:
+        target = min([n_steps, *nxt])
+        if target > done:
+            sim.advance(n_steps=target - done)
+            if bar is not None:
+                bar.update(target - done)
+            done = target
+        for e, (k, fn) in enumerate(events):
+            if nxt[e] == done:
+                fn(sim.step - start)
+                nxt[e] += k
+
+
+def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
+    """Release and settle the placed body; with a recorder, frames are recorded on the way.
+
+    Without a recorder this is :func:`dem.release_and_settle`. With one, the same protocol
+    (kinetic energy tested every ``settle_check_interval`` after 0.02 s, guard
+    ``body_settle_max_time``) runs here so frames can be taken between the tests.
+    """
+    if recorder is None:
+        return dem.release_and_settle(sim, preset, progress=progress)
+    check = max(1, round(preset.settle_check_interval / sim.dt))
+    frame_every = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
+    t0 = sim.time
+    recorder.frame(sim, "release")
+    next_frame = sim.step + frame_every
+    while True:
+        end = sim.step + check
+        while sim.step < end:
+            sim.advance(n_steps=min(end, next_frame) - sim.step)
+            if sim.step == next_frame:
+                recorder.frame(sim, "release")
+                next_frame += frame_every
+        elapsed = sim.time - t0
+        if elapsed >= 0.02 and sim.kinetic_energy() < preset.ke_threshold:
+            break
+        if elapsed >= preset.body_settle_max_time:
+            raise dem.SettlingTimeout(
+                f"intruder not settled after {elapsed:.3f} s of simulated time: kinetic energy "
+                f"{sim.kinetic_energy():.3e} J > threshold {preset.ke_threshold:.1e} J")
+    return sim.time - t0
+
+
+def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
+             preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
+             sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
+             scenario_rng: np.random.Generator | None = None) -> Result:
+    """Evaluate one foundation design under one shaking on one settled bed.
+
+    Args:
+        design: the building and its foundation.
+        scenario: a :class:`Scenario` or a registered name (:data:`shake_env.SCENARIOS`). A
+            scenario with ranges or lists is resolved with ``scenario_rng`` (default
+            ``numpy.random.default_rng(seed)``).
+        seed: bed seed (>= 0): which settled bed of the preset.
+        preset: "fast" (default), "tiny", "paper" or a :class:`dem.Preset`.
+        cache_dir: settled-bed cache folder (default ``$SHAKE_ENV_CACHE`` or
+            ``~/.cache/shake_env/beds``).
+        recorder: optional recorder (see :class:`Recorder`), e.g. ``shake_env.viz.RerunRecorder``.
+        sample_rate: sampling rate of h(t) and theta(t), Hz of simulated time (> 0).
+        progress: show progress bars.
+        reward: reward weights (default :class:`RewardConfig`).
+        scenario_rng: generator used to resolve a scenario distribution.
+
+    Returns:
+        The :class:`Result`.
+
+    Raises:
+        ValueError: invalid design, scenario, seed, preset or a design too wide for the box.
+        dem.SimulationUnstable, dem.SettlingTimeout: the run failed; the message names the
+            design, scenario, seed and preset.
+    """
+    wall0 = time.perf_counter()
+    if not isinstance(design, Design):
+        raise ValueError(f"design must be a shake_env.Design, got {type(design).__name__}")
+    p = resolve_preset(preset)
+    sc_in = get_scenario(scenario)
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed = {seed!r} must be an integer >= 0 (the bed seed)")
+    seed = int(seed)
+    check_number("sample_rate", sample_rate, 0.0, 1e6, lo_open=True)
+    reward = reward or RewardConfig()
+    sc = sc_in.resolve(scenario_rng if scenario_rng is not None else np.random.default_rng(seed))
+    body = design.build()
+    margin = 4.0 * p.bed.r_max
+    if body.width() + margin > p.bed.box_width:
+        max_w = (p.bed.box_width - margin) * 1e3 - design.pitch_mm
+        raise ValueError(f"width_mm = {design.width_mm:g} does not fit the {p.name} preset's "
+                         f"{p.bed.box_width * 1e3:g} mm box; allowed range (0, {max_w:g}] mm")
+    motion = sc.wall_motion(p)
+    duration = sc.shake_duration(p)
+    where = f"{design.describe()}, scenario {sc.name!r}, seed {seed}, preset {p.name!r}"
+    try:
+        sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
+        mass, rho_eff = body_mass(sim, body, sc.density_ratio)
+        dem.place_body(sim, body, 0.5 * p.bed.box_width, mass)
+        z_placed = float(ob.reference_point(sim)[1])
+        if recorder is not None:
+            recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
+                                 "segments": body.segment_names, "phase": "release"})
+        release_time = _release(sim, p, recorder, progress)
+        sim.set_wall_motion(motion)
+        ob.mark_shake_start(sim)
+        release_sink = z_placed - float(ob.reference_point(sim)[1])
+        n_steps = round(duration / sim.dt)
+        k_sample = max(1, round(1.0 / (sample_rate * sim.dt)))
+        ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
+
+        def sample(rel):
+            ts.append(rel * sim.dt)
+            hs.append(ob.depth(sim))
+            ths.append(ob.tilt(sim))
+
+        events = [(k_sample, sample)]
+        if recorder is not None:
+            recorder.frame(sim, "shake")
+            k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
+            events.append((k_frame, lambda _: recorder.frame(sim, "shake")))
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
+            bar = tqdm(total=n_steps, desc="shaking", unit="step", unit_scale=True, leave=False)
+        try:
+            _advance_with_events(sim, n_steps, events, bar)
+        finally:
+            if bar is not None:
+                bar.close()
+    except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
+        msg = f"{exc} [while evaluating {where}]"
+        if isinstance(exc, dem.SimulationUnstable):
+            raise dem.SimulationUnstable(msg, time=exc.time, particle=exc.particle, reason=exc.reason,
+                                         value=exc.value) from exc
+        raise dem.SettlingTimeout(msg) from exc
+
+    h_final, th_final = ob.depth(sim), ob.tilt(sim)
+    t = np.asarray(ts)
+    h_mm = np.asarray(hs) * 1e3
+    theta_deg = np.degrees(np.asarray(ths))
+    metrics = {
+        "final_tilt_deg": math.degrees(th_final),
+        "max_tilt_deg": float(max(np.max(np.abs(theta_deg)), abs(math.degrees(th_final)))),
+        "final_sink_mm": h_final * 1e3,
+        "max_sink_mm": float(max(np.max(h_mm), h_final * 1e3)),
+        "release_tilt_deg": float(theta_deg[0]),
+        "release_sink_mm": release_sink * 1e3,
+        "max_overlap_ratio": float(sim.max_overlap_seen),
+        "shake_time_s": n_steps * sim.dt,
+        "release_time_s": float(release_time),
+        "n_particles": float(body.n_particles),
+        "mass_kg": float(mass),
+        "density_ratio": float(sc.density_ratio),
+        "bed_effective_density": float(rho_eff),
+        "peak_accel_g": sc.peak_acceleration_g(p),
+    }
+    terms = reward.terms(metrics)
+    metrics["wall_time_s"] = time.perf_counter() - wall0
+    result = Result(design=design, scenario=sc_in.name, seed=seed, preset=p.name, metrics=metrics,
+                    reward=reward.scalar(terms), reward_terms=terms, t=t, h_mm=h_mm, theta_deg=theta_deg,
+                    resolved_scenario=sc, segment_torques=ob.segment_torques(sim))
+    if recorder is not None:
+        recorder.finish(result)
+    return result
