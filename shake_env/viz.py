@@ -365,15 +365,17 @@ class RerunRecorder:
         """Log the current state as one frame.
 
         A call less than half a frame interval (``0.5 / frame_rate`` simulated s) after the
-        previous frame is ignored, so a driver that calls more often than the protocol's
-        :func:`steps_per_frame` still gets frames spaced by simulated time.
+        previous frame of the same phase is ignored, so a driver that calls more often than
+        the protocol's :func:`steps_per_frame` still gets frames spaced by simulated time; the
+        first frame of a new phase is always logged.
         """
         if not self._started:
             raise RuntimeError("frame() before start()")
         if self._finished:
             raise RuntimeError("frame() after finish()")
         t = sim.time - self._t0
-        if self._last_time is not None and t - self._last_time < 0.5 / self.frame_rate:
+        if (phase == self._phase and self._last_time is not None
+                and t - self._last_time < 0.5 / self.frame_rate):
             return
         self._last_time = t
         rr, rec = self._rr, self._rec
@@ -587,3 +589,81 @@ def measure_overhead(preset: str | dem.Preset = "tiny", seed: int = 0, frame_rat
     return {"plain_s": plain, "recorded_s": recorded, "overhead": recorded / plain - 1.0,
             "frames": frames, "ms_per_frame": 1e3 * (recorded - plain) / max(frames, 1),
             "rrd_mb": size / 1e6}
+
+
+class StateRecorder:
+    """A recorder (same protocol) that saves the initial and final state for snapshot figures.
+
+    Writes ``folder/<name>_initial.npz`` at the first ``"shake"`` frame (the start of
+    shaking) and ``folder/<name>_final.npz`` at :meth:`finish` (the state the last frame
+    saw), both with :func:`shake_env.plots.save_state`. ``name`` defaults to
+    :func:`shake_env.plots.series_id` of the result, so ``shake-env plot`` finds the files;
+    the initial file is then renamed at :meth:`finish`.
+
+    Args:
+        folder: destination folder.
+        name: file stem; default from the result at :meth:`finish`.
+        frame_rate: frames per simulated second asked of the driver (only the first shake
+            frame and the last frame are used).
+    """
+
+    def __init__(self, folder: str | Path, name: str | None = None, frame_rate: float = 10.0):
+        self.folder = Path(folder)
+        self.name = name
+        self.frame_rate = float(frame_rate)
+        self._sim = None
+        self._initial: Path | None = None
+
+    def start(self, sim: dem.Simulation, info: dict) -> None:
+        """Remember the simulation."""
+        self._sim = sim
+
+    def frame(self, sim: dem.Simulation, phase: str) -> None:
+        """Save the initial state at the first shake frame."""
+        from .plots import save_state
+
+        self._sim = sim
+        if phase == "shake" and self._initial is None:
+            stem = self.name or f"pending-{id(self)}"
+            self._initial = save_state(sim, self.folder / f"{stem}_initial.npz")
+
+    def finish(self, result: Any) -> None:
+        """Save the final state under the result's series id (or ``name``)."""
+        from .plots import save_state, series_id
+
+        if self._sim is None:
+            raise RuntimeError("finish() before start()")
+        stem = self.name or series_id(result.to_dict())
+        save_state(self._sim, self.folder / f"{stem}_final.npz")
+        if self._initial is not None and self._initial.stem != f"{stem}_initial":
+            self._initial = self._initial.replace(self.folder / f"{stem}_initial.npz")
+
+
+class MultiRecorder:
+    """Several recorders driven as one; ``frame_rate`` is the highest of theirs.
+
+    Each member throttles by simulated time itself (a :class:`RerunRecorder` ignores calls
+    closer than half its own interval), so a slower member sees about its own rate only if
+    it throttles; :class:`StateRecorder` needs no throttling.
+    """
+
+    def __init__(self, *recorders: Any):
+        if not recorders:
+            raise ValueError("MultiRecorder needs at least one recorder")
+        self.recorders = recorders
+        self.frame_rate = max(float(r.frame_rate) for r in recorders)
+
+    def start(self, sim: dem.Simulation, info: dict) -> None:
+        """Start every member."""
+        for r in self.recorders:
+            r.start(sim, info)
+
+    def frame(self, sim: dem.Simulation, phase: str) -> None:
+        """Pass the frame to every member."""
+        for r in self.recorders:
+            r.frame(sim, phase)
+
+    def finish(self, result: Any) -> None:
+        """Finish every member."""
+        for r in self.recorders:
+            r.finish(result)

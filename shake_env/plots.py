@@ -1,0 +1,379 @@
+"""Matplotlib figures (PNG, Agg backend) from saved evaluation results.
+
+Input format (written by the agents/campaign code or by hand):
+
+- **Results table**: ``.parquet``, ``.csv`` or ``.jsonl`` (one JSON object per line), one row
+  per evaluation, columns as :meth:`shake_env.Result.to_dict`: ``design_*`` fields,
+  ``scenario``, ``seed``, ``preset``, the metrics (``final_sink_mm``, ``max_tilt_deg``,
+  ``final_tilt_deg``, ...), optionally ``scenario_gamma``. An optional ``design_label``
+  column names the designs in legends; otherwise the study's four bodies are recognised
+  and other designs are labelled by the ``design_*`` fields that differ.
+- **Time series**: one ``.npz`` per row with arrays ``t`` (s since shaking began),
+  ``h_mm`` and ``theta_deg``, written by :func:`save_series` as
+  ``<series dir>/<series_id(row)>.npz``. The default series folder is ``series/`` next to
+  the table. A ``series`` column, if present, gives each row's file explicitly (relative to
+  the table's folder).
+- **Snapshots** (optional): ``<snapshot dir>/<series_id>_initial.npz`` and ``..._final.npz``
+  written by :func:`save_state` (grain centres and radii, the body's particles, the walls,
+  the coarse-grained pressure field); :class:`shake_env.viz.StateRecorder` writes them
+  during an :func:`shake_env.evaluate` run. The default folder is ``snapshots/`` next to
+  the table.
+
+Figures (:func:`make_figures`, ``shake-env plot RESULTS --out DIR``):
+
+- ``timeseries_<scenario>.png``: h(t) and theta(t), mean +- 1 sigma over seeds per design;
+- ``sink_tilt_vs_gamma.png``: final sink and maximum tilt vs Gamma per design (mean +- 1 sigma);
+- ``snapshot_<series_id>.png``: initial and final grains over the pressure field.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import re
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+SERIES_KEYS = ("t", "h_mm", "theta_deg")
+"""Arrays of a time-series file."""
+
+
+# ---------------------------------------------------------------------------------------- files
+def _norm(v: Any) -> str:
+    if isinstance(v, bool | np.bool_):
+        return str(bool(v))
+    if isinstance(v, int | float | np.integer | np.floating):
+        return format(float(v), ".12g")
+    return str(v)
+
+
+def series_id(row: Mapping[str, Any]) -> str:
+    """Stable id of one evaluation from its table row (or ``Result.to_dict()``).
+
+    A hash of the ``design_*`` fields, ``scenario``, ``seed`` and ``preset`` (numbers
+    normalised to 12 significant digits, so a row read back from CSV gives the same id).
+    """
+    keys = sorted(k for k in row.keys() if str(k).startswith("design_") and k != "design_label")
+    keys += ["scenario", "seed", "preset"]
+    missing = [k for k in ("scenario", "seed", "preset") if k not in row]
+    if missing:
+        raise KeyError(f"row lacks {missing}; series_id needs design_*, scenario, seed, preset")
+    text = json.dumps({k: _norm(row[k]) for k in keys}, sort_keys=True)
+    return "s" + hashlib.sha1(text.encode()).hexdigest()[:12]
+
+
+def save_series(result: Any, folder: str | Path) -> Path:
+    """Write ``result.t``, ``result.h_mm``, ``result.theta_deg`` to ``folder/<series_id>.npz``.
+
+    Args:
+        result: a :class:`shake_env.Result` (or anything with ``to_dict()`` and those arrays).
+        folder: destination folder (created).
+
+    Returns:
+        The file written.
+    """
+    row = result.to_dict()
+    folder = Path(folder)
+    folder.mkdir(parents=True, exist_ok=True)
+    path = folder / f"{series_id(row)}.npz"
+    arrays = {k: np.asarray(getattr(result, k), dtype=float) for k in SERIES_KEYS}
+    if not len(arrays["t"]) == len(arrays["h_mm"]) == len(arrays["theta_deg"]):
+        raise ValueError("t, h_mm and theta_deg must have the same length")
+    np.savez(path, **arrays)
+    return path
+
+
+def load_series(path: str | Path) -> dict[str, np.ndarray]:
+    """Read a time-series file written by :func:`save_series`."""
+    with np.load(path) as f:
+        missing = [k for k in SERIES_KEYS if k not in f]
+        if missing:
+            raise ValueError(f"{path} lacks arrays {missing} (needs {SERIES_KEYS})")
+        return {k: np.asarray(f[k]) for k in SERIES_KEYS}
+
+
+def load_results(path: str | Path):
+    """The results table as a pandas DataFrame (``.parquet``, ``.csv``, ``.jsonl``/``.json``)."""
+    import pandas as pd
+
+    path = Path(path)
+    suffix = path.suffix.lower()
+    if suffix == ".parquet":
+        df = pd.read_parquet(path)
+    elif suffix == ".csv":
+        df = pd.read_csv(path)
+    elif suffix in (".jsonl", ".json"):
+        df = pd.read_json(path, lines=suffix == ".jsonl")
+    else:
+        raise ValueError(f"results file {path}: suffix {suffix!r}; allowed .parquet, .csv, .jsonl, .json")
+    for col in ("scenario", "seed"):
+        if col not in df.columns:
+            raise ValueError(f"results table {path} lacks column {col!r}")
+    return df
+
+
+def save_state(sim: Any, path: str | Path, nx: int | None = None, nz: int | None = None) -> Path:
+    """Write what a snapshot figure needs of ``sim`` now (a small ``.npz``).
+
+    Arrays: ``pos`` (grains, m), ``radius``, ``body_pos`` (body 0's outer particles),
+    ``body_radius``, ``xw`` (wall displacement, m), ``box_width``, ``pressure`` (per grain,
+    Pa), ``field`` (coarse-grained pressure ``[iz, ix]``, Pa) with ``extent`` (x0, x1, z0, z1),
+    ``time`` (s).
+    """
+    from dem import observe as ob
+
+    ng = sim.n_grains
+    d = 2.0 * float(np.mean(sim.radius[:ng]))
+    xw, _ = sim.wall_state()
+    w = sim.bed.box_width
+    top = ob.bed_height(sim) * 1.05
+    nx = nx or max(4, round(w / (2 * d)))
+    nz = nz or max(2, round(top / (2 * d)))
+    grid = ob.pressure_field(sim, nx=nx, nz=nz, extent=(xw, xw + w, 0.0, top))
+    out = {"pos": sim.pos[:ng], "radius": sim.radius[:ng], "xw": xw, "box_width": w,
+           "pressure": ob.pressure(sim), "field": grid.values,
+           "extent": np.array([grid.x0, grid.x1, grid.z0, grid.z1]), "time": sim.time}
+    if sim.bodies:
+        rec = sim.bodies[0]
+        out["body_pos"] = sim.pos[rec.first: rec.first + rec.count]
+        out["body_radius"] = rec.body.particle_radius
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    np.savez(path, **out)
+    return path
+
+
+# ---------------------------------------------------------------------------------------- labels
+def _study_designs() -> dict[str, dict]:
+    try:
+        from shake_env.design import Design
+    except ImportError:  # labels fall back to the differing fields
+        return {}
+    return {name: getattr(Design, name)().to_dict()
+            for name in ("no_ring", "ring", "ring_ar1", "no_ring_tall")}
+
+
+def design_labels(df) -> list[str]:
+    """A legend label per row: ``design_label``, a study design's name, or the differing fields."""
+    if "design_label" in df.columns:
+        return [str(v) for v in df["design_label"]]
+    cols = [c for c in df.columns if c.startswith("design_")]
+    refs = _study_designs()
+    varying = [c for c in cols if df[c].nunique(dropna=False) > 1] or cols[:1]
+    labels = []
+    for _, row in df.iterrows():
+        name = None
+        for ref, d in refs.items():
+            if d and all(f"design_{k}" in row and _norm(row[f"design_{k}"]) == _norm(v)
+                         for k, v in d.items()):
+                name = ref.replace("_", "-")
+                break
+        labels.append(name or ", ".join(f"{c[7:]}={_norm(row[c])}" for c in varying))
+    return labels
+
+
+def gamma_of(df) -> np.ndarray:
+    """Gamma per row, NaN where none is known.
+
+    From ``scenario_gamma``, else ``gamma-<value>`` in the scenario name, else ``peak_accel_g``.
+    """
+    out = np.full(len(df), np.nan)
+    if "scenario_gamma" in df.columns:
+        out = df["scenario_gamma"].to_numpy(dtype=float, na_value=np.nan).copy()
+    names = df["scenario"].astype(str).tolist()
+    for k, name in enumerate(names):
+        if np.isnan(out[k]):
+            m = re.search(r"gamma[-_=]?([0-9]+(?:\.[0-9]+)?)", name)
+            if m:
+                out[k] = float(m.group(1))
+    if "peak_accel_g" in df.columns:
+        pk = df["peak_accel_g"].to_numpy(dtype=float, na_value=np.nan)
+        out = np.where(np.isnan(out), pk, out)
+    return out
+
+
+# ---------------------------------------------------------------------------------------- figures
+def _pyplot():
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def _series_path(row, table_dir: Path, series_dir: Path) -> Path:
+    if "series" in row and isinstance(row["series"], str) and row["series"]:
+        return table_dir / row["series"]
+    return series_dir / f"{series_id(row)}.npz"
+
+
+def mean_band(series: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Mean and standard deviation over seeds of ``key``(t), on the first series' time grid.
+
+    Series are linearly interpolated onto the grid, cut to the time range all of them cover.
+
+    Returns:
+        (t, mean, std) with std the population standard deviation (0 for one seed).
+    """
+    t_end = min(float(s["t"][-1]) for s in series)
+    t = series[0]["t"][series[0]["t"] <= t_end + 1e-12]
+    y = np.stack([np.interp(t, s["t"], s[key]) for s in series])
+    return t, y.mean(axis=0), y.std(axis=0)
+
+
+def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[Path]:
+    """One figure per scenario: h(t) and theta(t), mean +- 1 sigma over seeds per design."""
+    plt = _pyplot()
+    df = df.assign(_label=design_labels(df))
+    written = []
+    for scenario, sdf in df.groupby("scenario", sort=True):
+        groups = {}
+        for label, ddf in sdf.groupby("_label", sort=True):
+            series = [load_series(p) for p in (_series_path(r, table_dir, series_dir)
+                                                 for _, r in ddf.iterrows()) if p.exists()]
+            if series:
+                groups[label] = series
+        if not groups:
+            continue
+        fig, axes = plt.subplots(2, 1, figsize=(7, 6), sharex=True)
+        for label, series in groups.items():
+            for ax, key in zip(axes, ("h_mm", "theta_deg"), strict=True):
+                t, m, s = mean_band(series, key)
+                line, = ax.plot(t, m, label=f"{label} (n={len(series)})")
+                ax.fill_between(t, m - s, m + s, color=line.get_color(), alpha=0.25, lw=0)
+        axes[0].set_ylabel("sink h (mm)")
+        axes[1].set_ylabel("tilt theta (deg)")
+        axes[1].set_xlabel("time since shaking began (s)")
+        axes[0].set_title(f"{scenario}: mean ± 1σ over seeds")
+        axes[0].legend(fontsize=8)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        path = out / f"timeseries_{_safe(scenario)}.png"
+        fig.tight_layout()
+        fig.savefig(path, dpi=120)
+        plt.close(fig)
+        written.append(path)
+    return written
+
+
+def plot_vs_gamma(df, out: Path) -> Path | None:
+    """Final sink and maximum tilt vs Gamma per design, mean +- 1 sigma over seeds."""
+    plt = _pyplot()
+    need = [c for c in ("final_sink_mm", "max_tilt_deg") if c not in df.columns]
+    if need:
+        raise ValueError(f"results table lacks {need}")
+    df = df.assign(_label=design_labels(df), _gamma=gamma_of(df))
+    df = df[np.isfinite(df["_gamma"])]
+    if df.empty:
+        return None
+    fig, axes = plt.subplots(1, 2, figsize=(10, 4))
+    for label, ddf in df.groupby("_label", sort=True):
+        stats = ddf.groupby("_gamma").agg(sink=("final_sink_mm", "mean"), sink_s=("final_sink_mm", "std"),
+                                          tilt=("max_tilt_deg", "mean"), tilt_s=("max_tilt_deg", "std"))
+        stats = stats.fillna(0.0)
+        g = stats.index.to_numpy(dtype=float)
+        axes[0].errorbar(g, stats["sink"], yerr=stats["sink_s"], marker="o", capsize=3, label=label)
+        axes[1].errorbar(g, stats["tilt"], yerr=stats["tilt_s"], marker="o", capsize=3, label=label)
+    axes[0].set_ylabel("final sink Δh (mm)")
+    axes[1].set_ylabel("max |tilt| (deg)")
+    for ax in axes:
+        ax.set_xlabel("Γ = A (2πf)² / g")
+        ax.grid(alpha=0.3)
+    axes[0].legend(fontsize=8)
+    fig.suptitle("mean ± 1σ over seeds")
+    fig.tight_layout()
+    path = out / "sink_tilt_vs_gamma.png"
+    fig.savefig(path, dpi=120)
+    plt.close(fig)
+    return path
+
+
+def _draw_state(ax, state: Mapping[str, np.ndarray], vmax: float) -> Any:
+    from matplotlib.collections import EllipseCollection
+
+    x0, x1, z0, z1 = state["extent"]
+    im = ax.imshow(np.maximum(state["field"], 0.0), origin="lower",
+                   extent=(x0 * 1e3, x1 * 1e3, z0 * 1e3, z1 * 1e3),
+                   cmap="viridis", vmin=0.0, vmax=vmax, aspect="equal", interpolation="nearest")
+    d = 2e3 * state["radius"]
+    ax.add_collection(EllipseCollection(d, d, np.zeros_like(d), units="xy", offsets=state["pos"] * 1e3,
+                                        offset_transform=ax.transData, facecolors="none",
+                                        edgecolors="white", linewidths=0.4, alpha=0.8))
+    if "body_pos" in state:
+        db = np.full(len(state["body_pos"]), 2e3 * float(state["body_radius"]))
+        ax.add_collection(EllipseCollection(db, db, np.zeros_like(db), units="xy",
+                                            offsets=state["body_pos"] * 1e3, offset_transform=ax.transData,
+                                            facecolors="black", edgecolors="none"))
+    xw, w = float(state["xw"]), float(state["box_width"])
+    top = float(max(z1, np.max(state["pos"][:, 1]))) * 1e3 * 1.1
+    if "body_pos" in state:
+        top = max(top, float(np.max(state["body_pos"][:, 1])) * 1e3 * 1.05)
+    ax.plot([xw * 1e3, xw * 1e3, (xw + w) * 1e3, (xw + w) * 1e3], [top, 0, 0, top], color="0.3", lw=1.5)
+    ax.set_xlim(xw * 1e3 - 2, (xw + w) * 1e3 + 2)
+    ax.set_ylim(-2, top)
+    ax.set_xlabel("x (mm)")
+    ax.set_ylabel("z (mm)")
+    ax.set_title(f"t = {float(state['time']):.3f} s")
+    return im
+
+
+def plot_snapshots(initial: str | Path, final: str | Path, out: str | Path, title: str = "") -> Path:
+    """Initial and final grains over the pressure field (files from :func:`save_state`)."""
+    plt = _pyplot()
+    states = []
+    for p in (initial, final):
+        with np.load(p) as f:
+            states.append({k: f[k] for k in f.files})
+    vmax = max(float(np.percentile(s["field"], 98)) for s in states) or 1.0
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    im = None
+    for ax, s, name in zip(axes, states, ("initial", "final"), strict=True):
+        im = _draw_state(ax, s, vmax)
+        ax.set_title(f"{name}, {ax.get_title()}")
+    fig.colorbar(im, ax=axes, label="pressure p = -tr(σ)/2 (Pa)", shrink=0.8)
+    if title:
+        fig.suptitle(title)
+    out = Path(out)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out
+
+
+def _safe(name: Any) -> str:
+    return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))
+
+
+def make_figures(results: str | Path, out: str | Path, series_dir: str | Path | None = None,
+                 snapshot_dir: str | Path | None = None) -> list[Path]:
+    """All figures the saved results allow (see the module docstring); returns the files."""
+    results = Path(results)
+    out = Path(out)
+    out.mkdir(parents=True, exist_ok=True)
+    df = load_results(results)
+    table_dir = results.parent
+    series_dir = Path(series_dir) if series_dir is not None else table_dir / "series"
+    snapshot_dir = Path(snapshot_dir) if snapshot_dir is not None else table_dir / "snapshots"
+    written = plot_time_series(df, table_dir, series_dir, out)
+    if {"final_sink_mm", "max_tilt_deg"} <= set(df.columns):
+        p = plot_vs_gamma(df, out)
+        if p is not None:
+            written.append(p)
+    if snapshot_dir.is_dir():
+        labels = design_labels(df)
+        for (_, row), label in zip(df.iterrows(), labels, strict=True):
+            sid = series_id(row)
+            a, b = snapshot_dir / f"{sid}_initial.npz", snapshot_dir / f"{sid}_final.npz"
+            if a.exists() and b.exists():
+                title = f"{label}, {row['scenario']}, seed {row['seed']}"
+                written.append(plot_snapshots(a, b, out / f"snapshot_{sid}.png", title))
+    return written
+
+
+__all__ = ["SERIES_KEYS", "design_labels", "gamma_of", "load_results", "load_series", "make_figures",
+           "mean_band", "plot_snapshots", "plot_time_series", "plot_vs_gamma", "save_series",
+           "save_state", "series_id"]
+
