@@ -209,6 +209,16 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
         dem.SimulationUnstable, dem.SettlingTimeout: the run failed; the message names the
             design, scenario, seed and preset.
     """
+    return run_evaluation(design, scenario, seed, preset, cache_dir=cache_dir, recorder=recorder,
+                          sample_rate=sample_rate, progress=progress, reward=reward,
+                          scenario_rng=scenario_rng)[0]
+
+
+def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
+                   preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
+                   sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
+                   scenario_rng: np.random.Generator | None = None) -> tuple[Result, dem.Simulation]:
+    """:func:`evaluate`, also returning the final simulation (for rendering)."""
     wall0 = time.perf_counter()
     if not isinstance(design, Design):
         raise ValueError(f"design must be a shake_env.Design, got {type(design).__name__}")
@@ -298,4 +308,4 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
                     resolved_scenario=sc, segment_torques=ob.segment_torques(sim))
     if recorder is not None:
         recorder.finish(result)
-    return result
+    return result, sim

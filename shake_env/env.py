@@ -1,0 +1,322 @@
+"""``FoundationDesign-v0``: choose a foundation, get it shaken, be scored on tilt and sinking."""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, ClassVar
+
+import gymnasium as gym
+import numpy as np
+
+import dem
+
+from . import bed_cache
+from .design import ActionSpace, Design
+from .evaluate import Result, resolve_preset, run_evaluation
+from .reward import RewardConfig
+from .scenarios import Scenario, get_scenario
+from .spaces import CONTEXT_FEATURES, action_space, context_vector, observation_space
+
+
+@dataclass(frozen=True)
+class Timing:
+    """Wall-clock cost of a step, in ``info["timing"]``.
+
+    Its field is excluded from equality: wall time is not part of the transition, so two
+    steps with the same seed and action still have equal infos (as ``check_env`` demands).
+
+    Attributes:
+        wall_time_s: wall time of the evaluation, s.
+    """
+
+    wall_time_s: float = field(compare=False)
+
+
+class FoundationDesignEnv(gym.Env):
+    """Foundation design under earthquake shaking on a quasi-2D DEM granular bed.
+
+    ## Description
+
+    A model building (a rigid body of 1 mm lattice particles, SPEC section 4) stands on a
+    settled bed of polydisperse grains in a box whose walls and floor are shaken sideways.
+    Depending on its foundation it sinks straight down or tilts while it sinks (Phys. Rev. E
+    105, 024903, 2022). Each episode is **one design evaluation**: the agent sees the
+    shaking it will face (the observation), proposes a foundation (the action), and the
+    environment builds the body, places it 1 mm above the bed at the centre of the box,
+    lets it settle, shakes, and scores the final tilt and sink. With a fixed scenario this
+    is a bandit; with a scenario distribution a contextual bandit.
+
+    ## Action Space
+
+    ``Box(-1, 1, (k,), float32)`` mapped affinely to a :class:`shake_env.Design`
+    (:class:`shake_env.design.ActionSpace`); every action is a buildable body (legs never
+    overlap or stick out):
+
+    | Num | Action         | Default range   | Unit |
+    |-----|----------------|-----------------|------|
+    | 0   | aspect ratio   | 0.5 - 2.0       | overall height / width, feet included |
+    | 1   | leg height     | 0 - 10          | mm (0 = flat "No-ring") |
+    | 2   | leg width      | 1 - 5           | mm |
+    | 3   | leg inset      | 0 - 8           | mm from the outer edge |
+    | 4   | number of legs | bins -> 2, 3, 4 | only when ``n_legs=None`` |
+
+    Actions that are NaN/inf or outside the box raise ValueError.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (4,), float32)``, the scenario context (:mod:`shake_env.spaces`):
+
+    | Num | Observation   | Range mapped to [-1, 1] |
+    |-----|---------------|--------------------------|
+    | 0   | intensity     | Gamma or PGA, 0 - 2 g |
+    | 1   | frequency     | 0 - 10 Hz (sinusoid f, Kanai-Tajimi f_g, 0 for a record) |
+    | 2   | density ratio | 0 - 2 (building / bed effective density) |
+    | 3   | broadband     | -1 sinusoid, +1 earthquake-like record |
+
+    ## Rewards
+
+    ``r = -(w_tilt |theta_final| / theta_ref + w_sink max(h_final, 0) / h_ref + w_material N / N_ref)``
+    (degrees, mm, particles; defaults 1, 1, 0 and 10 deg, 10 mm, 1681). With
+    ``reward_mode="vector"`` the reward is ``-[tilt, sink(, material)]`` as float32.
+
+    ## Starting State
+
+    ``reset`` draws, from ``self.np_random``, the scenario (uniformly among ``scenario``
+    when several are given, then any range or list inside it) and the bed seed (uniformly
+    from ``bed_seeds``, a small pool so the settled-bed cache pays off). ``options`` may
+    fix either: ``{"scenario": name_or_Scenario, "bed_seed": int}``.
+
+    ## Episode End
+
+    Every episode is one step: ``terminated=True, truncated=False``. ``info`` holds the raw
+    metrics (``final_tilt_deg``, ``max_tilt_deg``, ``final_sink_mm``, ``max_sink_mm``,
+    ``max_overlap_ratio``, ...), the wall time as ``info["timing"].wall_time_s`` (a
+    :class:`Timing`, equal for any wall time so that equal steps have equal infos), each
+    reward term (``reward_tilt``, ``reward_sink``, ``reward_material``), the sampled ``t``,
+    ``h_mm``, ``theta_deg``, the ``scenario`` name and its ``scenario_params``, the
+    ``design`` (a dict) and ``bed_seed``.
+
+    ## Arguments
+
+    ```python
+    gym.make("shake_env/FoundationDesign-v0", scenario="study-gamma-1.0", preset="fast",
+             n_legs=None, width_mm=40.0, bed_seeds=6, reward_mode="scalar", render_mode=None)
+    ```
+
+    - ``scenario``: name, :class:`Scenario` or a sequence of them (drawn uniformly).
+    - ``preset``: "fast" (default), "tiny", "paper" or a :class:`dem.Preset`.
+    - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
+    - ``width_mm``, ``aspect_ratio_range``, ``leg_height_range_mm``, ``leg_width_range_mm``,
+      ``leg_inset_range_mm``: the design ranges (checked so every action is valid).
+    - ``bed_seeds``: an int n (pool ``0..n-1``) or a sequence of bed seeds.
+    - ``w_tilt``, ``w_sink``, ``w_material``, ``theta_ref_deg``, ``h_ref_mm``, ``n_ref``: reward.
+    - ``reward_mode``: "scalar" or "vector".
+    - ``sample_rate``: h(t), theta(t) sampling, Hz of simulated time.
+    - ``cache_dir``: settled-bed cache (default ``$SHAKE_ENV_CACHE`` or ``~/.cache/shake_env/beds``).
+    - ``render_mode``: None, "rgb_array" (grains with true radii and the body after the
+      last step) or "rerun" (each step recorded by :class:`shake_env.viz.RerunRecorder`
+      to ``rerun_target``, recording id from the episode seed).
+
+    ## Version History
+
+    - v0: first version.
+    """
+
+    metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "rerun"], "render_fps": 4}
+
+    def __init__(self, scenario: str | Scenario | Sequence[str | Scenario] = "study-gamma-1.0",
+                 preset: str | dem.Preset = "fast", *, n_legs: int | None = None, width_mm: float = 40.0,
+                 aspect_ratio_range: tuple[float, float] = (0.5, 2.0),
+                 leg_height_range_mm: tuple[float, float] = (0.0, 10.0),
+                 leg_width_range_mm: tuple[float, float] = (1.0, 5.0),
+                 leg_inset_range_mm: tuple[float, float] = (0.0, 8.0),
+                 bed_seeds: int | Sequence[int] = 6, w_tilt: float = 1.0, w_sink: float = 1.0,
+                 w_material: float = 0.0, theta_ref_deg: float = 10.0, h_ref_mm: float = 10.0,
+                 n_ref: float = 1681.0, reward_mode: str = "scalar", sample_rate: float = 50.0,
+                 cache_dir: str | None = None, render_mode: str | None = None,
+                 rerun_target: str | None = None, progress: bool = False):
+        if render_mode is not None and render_mode not in self.metadata["render_modes"]:
+            raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
+                             f"{', '.join(self.metadata['render_modes'])}")
+        if reward_mode not in ("scalar", "vector"):
+            raise ValueError(f"reward_mode = {reward_mode!r}; allowed: 'scalar', 'vector'")
+        self.preset = resolve_preset(preset)
+        choices = [scenario] if isinstance(scenario, str | Scenario) else list(scenario)
+        if not choices:
+            raise ValueError("scenario must name at least one scenario")
+        self.scenarios = [get_scenario(s) for s in choices]
+        if isinstance(bed_seeds, int | np.integer):
+            if bed_seeds < 1:
+                raise ValueError(f"bed_seeds = {bed_seeds} is outside the allowed range [1, inf) "
+                                 "(size of the bed pool)")
+            bed_seeds = range(int(bed_seeds))
+        self.bed_seeds = [int(s) for s in bed_seeds]
+        if not self.bed_seeds or min(self.bed_seeds) < 0:
+            raise ValueError(f"bed_seeds must be a non-empty list of integers >= 0, got {self.bed_seeds}")
+        self.mapping = ActionSpace(aspect_ratio=tuple(aspect_ratio_range),
+                                   leg_height_mm=tuple(leg_height_range_mm),
+                                   leg_width_mm=tuple(leg_width_range_mm),
+                                   leg_inset_mm=tuple(leg_inset_range_mm), n_legs=n_legs, width_mm=width_mm)
+        self.reward_config = RewardConfig(w_tilt=w_tilt, w_sink=w_sink, w_material=w_material,
+                                          theta_ref_deg=theta_ref_deg, h_ref_mm=h_ref_mm, n_ref=n_ref)
+        self.reward_mode = reward_mode
+        self.sample_rate = sample_rate
+        self.cache_dir = cache_dir
+        self.render_mode = render_mode
+        self.rerun_target = rerun_target
+        self.progress = progress
+        self.observation_space = observation_space()
+        self.action_space = action_space(self.mapping)
+        self._scenario: Scenario | None = None
+        self._bed_seed: int | None = None
+        self._obs: np.ndarray | None = None
+        self._sim: dem.Simulation | None = None
+        self._episode_seed: int | None = None
+        self._episode = 0
+        self.last_result: Result | None = None
+
+    # ------------------------------------------------------------------ API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        """Draw the scenario and the bed; return the scenario context and an info dict."""
+        super().reset(seed=seed)
+        if seed is not None:
+            self._episode_seed = int(seed)
+            self._episode = 0
+        else:
+            self._episode += 1
+        options = options or {}
+        unknown = set(options) - {"scenario", "bed_seed"}
+        if unknown:
+            raise ValueError(f"unknown reset options {sorted(unknown)}; allowed: 'scenario', 'bed_seed'")
+        if "scenario" in options:
+            base = get_scenario(options["scenario"])
+        else:
+            base = self.scenarios[int(self.np_random.integers(len(self.scenarios)))]
+        if "bed_seed" in options:
+            bs = options["bed_seed"]
+            if isinstance(bs, bool) or not isinstance(bs, int | np.integer) or bs < 0:
+                raise ValueError(f"bed_seed = {bs!r} must be an integer >= 0")
+            self._bed_seed = int(bs)
+        else:
+            self._bed_seed = self.bed_seeds[int(self.np_random.integers(len(self.bed_seeds)))]
+        self._scenario = base.resolve(self.np_random)
+        self._obs = context_vector(self._scenario, self.preset)
+        self._sim = None
+        self.last_result = None
+        return self._obs.copy(), {"scenario": self._scenario.name, "bed_seed": self._bed_seed,
+                                  "scenario_params": self._scenario.to_dict()}
+
+    def step(self, action):
+        """Build the design of ``action``, evaluate it, return ``(obs, reward, True, False, info)``."""
+        if self._scenario is None:
+            raise gym.error.ResetNeeded("call reset() before step()")
+        design = self.mapping.to_design(action)
+        recorder = self._make_recorder() if self.render_mode == "rerun" else None
+        result, sim = run_evaluation(design, self._scenario, self._bed_seed, self.preset,
+                                     cache_dir=self.cache_dir, recorder=recorder,
+                                     sample_rate=self.sample_rate, progress=self.progress,
+                                     reward=self.reward_config)
+        self._sim = sim
+        self.last_result = result
+        if self.reward_mode == "vector":
+            reward: Any = self.reward_config.vector(result.reward_terms)
+        else:
+            reward = float(result.reward)
+        info: dict[str, Any] = {k: v for k, v in result.metrics.items() if k != "wall_time_s"}
+        info["timing"] = Timing(wall_time_s=result.metrics["wall_time_s"])
+        info.update({f"reward_{k}": v for k, v in result.reward_terms.items()})
+        info.update({"t": result.t, "h_mm": result.h_mm, "theta_deg": result.theta_deg,
+                     "scenario": self._scenario.name, "scenario_params": self._scenario.to_dict(),
+                     "design": design.to_dict(), "bed_seed": self._bed_seed,
+                     "reward_vector": self.reward_config.vector(result.reward_terms)})
+        return self._obs.copy(), reward, True, False, info
+
+    def render(self):
+        """``rgb_array``: an (H, W, 3) uint8 picture; ``rerun``: recording happens in step, returns None."""
+        if self.render_mode is None:
+            gym.logger.warn("render() called without a render_mode; pass render_mode='rgb_array' or 'rerun'")
+            return None
+        if self.render_mode == "rerun":
+            return None
+        sim = self._sim
+        if sim is None:
+            if self._bed_seed is None:
+                return np.zeros((400, 600, 3), np.uint8)
+            sim = bed_cache.load_bed(self.preset, self._bed_seed, self.cache_dir)
+        return render_rgb(sim, title=self._title())
+
+    def close(self):
+        """Nothing to release (beds live in the on-disk cache)."""
+        self._sim = None
+
+    # ------------------------------------------------------------------ helpers
+    @property
+    def context_features(self) -> tuple[str, ...]:
+        """Names of the observation features."""
+        return tuple(n for n, _, _ in CONTEXT_FEATURES)
+
+    def design_from_action(self, action) -> Design:
+        """The design an action stands for under this env's ranges."""
+        return self.mapping.to_design(action)
+
+    def _title(self) -> str:
+        sc = self._scenario.name if self._scenario is not None else ""
+        if self.last_result is None:
+            return f"{sc}, bed {self._bed_seed}"
+        m = self.last_result.metrics
+        return (f"{sc}, bed {self._bed_seed}: tilt {m['final_tilt_deg']:.2f} deg, "
+                f"sink {m['final_sink_mm']:.2f} mm")
+
+    def _make_recorder(self):
+        try:
+            from . import viz
+        except ImportError as exc:  # pragma: no cover - viz is part of the package
+            raise RuntimeError("render_mode='rerun' needs shake_env.viz (rerun-sdk 0.41); "
+                               f"it could not be imported: {exc}") from exc
+        rid = f"seed{self._episode_seed if self._episode_seed is not None else 'none'}-ep{self._episode}"
+        return viz.RerunRecorder(target=self.rerun_target, recording_id=rid)
+
+
+def render_rgb(sim: dem.Simulation, title: str = "", size: tuple[int, int] = (600, 400)) -> np.ndarray:
+    """Draw the grains (true radii), walls and bodies of ``sim`` with matplotlib (Agg).
+
+    Returns:
+        (H, W, 3) uint8 image.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import EllipseCollection
+    from matplotlib.figure import Figure
+
+    dpi = 100
+    fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.02, 0.02, 0.96, 0.9))
+    ng = sim.n_grains
+    pos = sim.pos[:ng] * 1e3
+    d = 2e3 * sim.radius[:ng]
+    ax.add_collection(EllipseCollection(d, d, np.zeros(ng), units="xy", offsets=pos,
+                                        offset_transform=ax.transData, facecolors="#c8a165",
+                                        edgecolors="#7a5c2e", linewidths=0.2))
+    top = float(np.max(pos[:, 1] + d / 2)) if ng else 10.0
+    for k, rec in enumerate(sim.bodies):
+        c, s = np.cos(sim.bang[k]), np.sin(sim.bang[k])
+        r = rec.body.sites - rec.body.centroid
+        world = (sim.bpos[k] + np.column_stack([c * r[:, 0] - s * r[:, 1], s * r[:, 0] + c * r[:, 1]])) * 1e3
+        bd = np.full(len(world), 2e3 * rec.body.particle_radius)
+        ax.add_collection(EllipseCollection(bd, bd, np.zeros(len(world)), units="xy", offsets=world,
+                                            offset_transform=ax.transData, facecolors="#4a6fa5",
+                                            edgecolors="none"))
+        top = max(top, float(world[:, 1].max()) + 2)
+    xw, _ = sim.wall_state()
+    w = sim.bed.box_width * 1e3
+    x0 = xw * 1e3
+    ax.plot([x0, x0, x0 + w, x0 + w], [top + 5, 0, 0, top + 5], color="k", lw=1.5)
+    ax.set_xlim(x0 - 2, x0 + w + 2)
+    ax.set_ylim(-2, top + 6)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title, fontsize=9)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
