@@ -1,0 +1,91 @@
+"""Stiffness check of a preset: how do its key outputs move when k_n is raised?
+
+``python -m dem.fidelity --preset fast --gamma 1.5 --kn 1.2e4 1.2e5`` settles the preset's
+bed once at the softest stiffness, then for each k_n (gamma_n rescaled to keep the
+restitution coefficient, dt = t_c/50) re-equilibrates the same bed, places the study's
+No-ring body, releases it, shakes it and prints the largest overlap ratio (release and
+shaking separately, and its 99th percentile over sampled frames), the final sink h, the
+final tilt theta and the wall time. The presets' documentation quotes these tables.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+
+import numpy as np
+
+from . import observe as ob
+from .body import rectangle_body
+from .motion import Sinusoid
+from .params import ContactParams, Preset, ShakeParams, SolverParams, smallest_m_eff, time_step
+from .prepare import place_body, prepare_bed, release_and_settle, settle
+from .presets import get_preset
+from .simulation import Simulation
+
+
+def with_stiffness(preset: Preset, kn: float) -> Preset:
+    """``preset`` with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
+    contact = ContactParams.study(kn, mu=preset.contact.mu)
+    dt = time_step(kn, smallest_m_eff(preset.bed), contact.gamma_n, 1.0 / 50.0)
+    solver = SolverParams(dt=dt, skin=preset.solver.skin, max_overlap_ratio=0.5,
+                          gravity=preset.solver.gravity)
+    return preset.replace(contact=contact, solver=solver)
+
+
+def run_one(preset: Preset, bed: Simulation, gamma: float, duration: float, frame_rate: float = 200.0
+            ) -> dict[str, float]:
+    """Re-settle ``bed``'s grains under ``preset``, drop the No-ring body, shake; return metrics."""
+    t0 = time.perf_counter()
+    sim = Simulation(preset.contact, preset.bed, preset.solver, bed.pos[: bed.n_grains],
+                     bed.radius[: bed.n_grains])
+    settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval)
+    body = rectangle_body(41, 41)
+    d_mean = 2.0 * float(np.mean(sim.radius[: sim.n_grains]))
+    mass = body.mass_for_density(ob.effective_density(sim) * d_mean)
+    place_body(sim, body, 0.5 * preset.bed.box_width, mass)
+    sim.reset_max_overlap()
+    release_and_settle(sim, preset)
+    ovr_release = sim.reset_max_overlap()
+    shake = ShakeParams(gamma=gamma, frequency=preset.shake.frequency, duration=duration,
+                        ramp_periods=preset.shake.ramp_periods)
+    sim.set_wall_motion(Sinusoid.from_shake(shake))
+    ob.mark_shake_start(sim)
+    frames: list[float] = []
+    every = max(1, round(1.0 / (frame_rate * sim.dt)))
+    sim.advance(duration=duration, callback=lambda s: frames.append(ob.max_overlap_ratio(s)),
+                every=every)
+    return {"kn": preset.contact.kn, "dt": sim.dt, "overlap_release": ovr_release,
+            "overlap_shake_max": sim.max_overlap_seen,
+            "overlap_shake_p99": float(np.percentile(frames, 99)) if frames else math.nan,
+            "h_mm": 1e3 * ob.depth(sim), "theta_deg": math.degrees(ob.tilt(sim)),
+            "wall_s": time.perf_counter() - t0}
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command line entry point."""
+    ap = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    ap.add_argument("--preset", default="fast")
+    ap.add_argument("--gamma", type=float, default=1.5, help="Gamma = A (2 pi f)^2 / g")
+    ap.add_argument("--duration", type=float, default=None, help="shaking time, s (preset's)")
+    ap.add_argument("--kn", type=float, nargs="+", default=[1.2e4, 1.2e5], help="N/m")
+    ap.add_argument("--seed", type=int, default=0)
+    args = ap.parse_args(argv)
+    base = get_preset(args.preset)
+    kns = sorted(args.kn)
+    duration = base.shake.duration if args.duration is None else args.duration
+    bed = prepare_bed(with_stiffness(base, kns[0]), args.seed)
+    print(f"preset {base.name}, Gamma = {args.gamma}, {duration} s, seed {args.seed}")
+    print(f"{'kn N/m':>9} {'dt s':>9} {'ovr release':>11} {'ovr shake':>9} {'p99 shake':>9} "
+          f"{'h mm':>7} {'theta deg':>9} {'wall s':>7}")
+    for kn in kns:
+        r = run_one(with_stiffness(base, kn), bed, args.gamma, duration)
+        print(f"{r['kn']:9.3g} {r['dt']:9.2e} {r['overlap_release']:11.4f} "
+              f"{r['overlap_shake_max']:9.4f} {r['overlap_shake_p99']:9.4f} {r['h_mm']:7.2f} "
+              f"{r['theta_deg']:9.2f} {r['wall_s']:7.1f}", flush=True)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
