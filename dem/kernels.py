@@ -235,38 +235,42 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
         fzi = 0.0
         ti = 0.0
         # walls: 0 left (n = +x), 1 right (n = -x), 2 floor (n = +z)
-        for w in range(3):
-            if w == 0:
-                d = xi - xw
-                nx = 1.0
-                nz = 0.0
-            elif w == 1:
-                d = xr - xi
-                nx = -1.0
-                nz = 0.0
-            else:
-                d = zi
-                nx = 0.0
-                nz = 1.0
-            delta = ri - d
-            if delta <= 0.0:
-                whist[i, w] = 0.0
-                continue
-            ovr = delta / ri
-            if ovr > max_ovr:
-                max_ovr = ovr
-                arg = i
-            vrx = vxi - vw
-            vn = vrx * nx + vzi * nz
-            vt = vzi * nx - vrx * nz - ri * wi
-            fn = normal_force(kn, gn, mi, delta, vn)
-            ft, xi_t = tangential_force(kt, gt, mu_w, mi, fn, whist[i, w], vt, dt_hist)
-            whist[i, w] = xi_t
-            wfn[i, w] = fn
-            wft[i, w] = ft
-            fxi += fn * nx - ft * nz
-            fzi += fn * nz + ft * nx
-            ti -= ri * ft
+        if xi - xw >= ri and xr - xi >= ri and zi >= ri:
+            whist[i, 0] = 0.0
+            whist[i, 1] = 0.0
+            whist[i, 2] = 0.0
+        else:
+            for w in range(3):
+                if w == 0:
+                    d = xi - xw
+                    nx = 1.0
+                    nz = 0.0
+                elif w == 1:
+                    d = xr - xi
+                    nx = -1.0
+                    nz = 0.0
+                else:
+                    d = zi
+                    nx = 0.0
+                    nz = 1.0
+                delta = ri - d
+                if delta <= 0.0:
+                    whist[i, w] = 0.0
+                    continue
+                if delta > max_ovr * ri:
+                    max_ovr = delta / ri
+                    arg = i
+                vrx = vxi - vw
+                vn = vrx * nx + vzi * nz
+                vt = vzi * nx - vrx * nz - ri * wi
+                fn = normal_force(kn, gn, mi, delta, vn)
+                ft, xi_t = tangential_force(kt, gt, mu_w, mi, fn, whist[i, w], vt, dt_hist)
+                whist[i, w] = xi_t
+                wfn[i, w] = fn
+                wft[i, w] = ft
+                fxi += fn * nx - ft * nz
+                fzi += fn * nz + ft * nx
+                ti -= ri * ft
         for k in range(nl_start[i], nl_start[i + 1]):
             j = nl_j[k]
             dx = xi - pos[j, 0]
@@ -282,9 +286,9 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
             nx = dx * rinv
             nz = dz * rinv
             delta = rs - r
-            ovr = delta / min(ri, rj)
-            if ovr > max_ovr:
-                max_ovr = ovr
+            rmin = ri if ri < rj else rj
+            if delta > max_ovr * rmin:
+                max_ovr = delta / rmin
                 arg = i
             vrx = vxi - vel[j, 0]
             vrz = vzi - vel[j, 1]

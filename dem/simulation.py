@@ -344,6 +344,11 @@ class Simulation:
         b = int(self.body[i])
         return f"particle {i} (member {i - self.bodies[b].first} of body {b})"
 
+    def reset_max_overlap(self) -> float:
+        """Return the largest overlap ratio seen so far and restart that statistic."""
+        seen, self.max_overlap_seen = self.max_overlap_seen, 0.0
+        return seen
+
     # ---------------------------------------------------------------- simple observables
     def kinetic_energy(self) -> float:
         """Total kinetic energy of grains (translation + rotation) and bodies, J."""
