@@ -1,0 +1,91 @@
+"""Optuna design search: TPE on the scalar loss, NSGA-II on two objectives (Pareto front).
+
+The action box [-1, 1]^k is exposed to Optuna as k float parameters ``a0 .. a{k-1}``.
+
+- ``tpe``: ``TPESampler(seed, constant_liar=True)`` minimising -mean(reward); trials run
+  asynchronously, one per free evaluation slot (the liar keeps parallel trials apart).
+- ``nsga2``: ``NSGAIISampler(seed, population_size=popsize or 8)`` minimising the two
+  ``objectives`` (default |final tilt| in degrees and final sink in mm). Its result's
+  ``pareto`` lists the non-dominated designs.
+
+Resuming: the study lives in ``<out>/optuna.db`` (SQLite, ``load_if_exists=True``). Trials left
+RUNNING by an interrupt are evaluated again under the same trial number (rows already in the
+results file are reused), then told. A simulation that raises makes its trial FAIL, which
+still counts against the budget (nothing else marks a trial FAIL).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from .common import Candidate, Score, Study, StudyConfig, StudyResult, action_dim, design_from_action
+
+
+def _values(score: Score, config: StudyConfig) -> float | list[float]:
+    if config.method == "nsga2":
+        return list(score.objective_values(config.objectives))
+    return score.loss
+
+
+def run(config: StudyConfig, client=None) -> StudyResult:
+    """Run or resume an Optuna study (``config.method`` ``"tpe"`` or ``"nsga2"``)."""
+    import optuna
+    from optuna.distributions import FloatDistribution
+    from optuna.trial import TrialState
+
+    if config.method not in ("tpe", "nsga2"):
+        raise ValueError(f"optuna_search.run handles methods tpe and nsga2, not {config.method!r}")
+    optuna.logging.set_verbosity(optuna.logging.WARNING)
+    k = action_dim()
+    dists = {f"a{i}": FloatDistribution(-1.0, 1.0) for i in range(k)}
+    with Study(config, client) as study:
+        study.evaluate_references()
+        storage = f"sqlite:///{(study.out / 'optuna.db').resolve()}"
+        if config.method == "tpe":
+            sampler = optuna.samplers.TPESampler(seed=config.seed, constant_liar=True,
+                                                 n_startup_trials=min(10, max(2, config.budget // 3)))
+            directions = ["minimize"]
+        else:
+            sampler = optuna.samplers.NSGAIISampler(seed=config.seed, population_size=config.popsize or 8)
+            directions = ["minimize", "minimize"]
+        ostudy = optuna.create_study(study_name=config.method, storage=storage, sampler=sampler,
+                                     directions=directions, load_if_exists=True)
+
+        def candidate(trial: optuna.trial.FrozenTrial | optuna.Trial) -> Candidate:
+            a = np.array([trial.params[f"a{i}"] for i in range(k)], dtype=float)
+            return Candidate(f"{config.method}-t{trial.number:04d}", design_from_action(a), a, config.method)
+
+        def finished(t) -> bool:  # FAIL only ever comes from a failed simulation (see tell)
+            return t.state in (TrialState.COMPLETE, TrialState.FAIL)
+
+        trials = ostudy.get_trials(deepcopy=False)
+        done = {t.number for t in trials if finished(t)}
+        running: dict[str, int] = {}
+        ev = study.evaluator
+        for t in trials:  # interrupted trials: evaluate again (stored rows are reused), then tell
+            if t.state == TrialState.RUNNING:
+                c = candidate(t)
+                ev.start([c])
+                running[c.candidate_id] = t.number
+
+        def tell(score: Score) -> None:
+            number = running.pop(score.candidate.candidate_id)
+            if score.ok:
+                ostudy.tell(number, _values(score, config))
+            else:
+                ostudy.tell(number, state=TrialState.FAIL)
+            done.add(number)
+
+        while len(done) + len(running) < config.budget or running:
+            while len(running) < ev.slots and len(done) + len(running) < config.budget:
+                trial = ostudy.ask(dists)
+                c = candidate(trial)
+                ev.start([c])
+                running[c.candidate_id] = trial.number
+            for score in ev.poll(block=True):
+                tell(score)
+        # every finished trial in trial-number order (those of earlier runs included)
+        by_number = {t.number: t for t in ostudy.get_trials(deepcopy=False) if finished(t)}
+        cands = [candidate(by_number[n]) for n in sorted(by_number)]
+        study.record(ev.evaluate(cands))
+        return study.finish()

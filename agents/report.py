@@ -1,0 +1,187 @@
+"""End of a study: table of best designs next to the references, PNG plots, rerun recording.
+
+Plots use matplotlib's Agg backend (no display needed). ``trace.png`` shows each candidate's
+loss (-mean reward) in proposal order with the best-so-far curve and the references' losses;
+``pareto.png`` shows the two objectives (default |final tilt| in degrees vs final sink in mm)
+of every candidate, the non-dominated front, and the references.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .common import Score, Study, StudyResult, pareto_front
+
+LABELS = {"final_tilt_deg": "|final tilt| (deg)", "max_tilt_deg": "max |tilt| (deg)",
+          "final_sink_mm": "final sink (mm)"}
+REF_NAMES = {"ref-no_ring": "No-ring", "ref-ring": "Ring"}
+
+
+def _fmt(v: Any) -> str:
+    if v is None:
+        return ""
+    if isinstance(v, float):
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf"
+        return f"{v:.4g}"
+    return str(v)
+
+
+def markdown_table(rows: Sequence[dict[str, Any]], columns: Sequence[str],
+                   headers: Sequence[str] | None = None) -> str:
+    """A GitHub-markdown table of ``rows`` restricted to ``columns``."""
+    headers = list(headers or columns)
+    lines = ["| " + " | ".join(headers) + " |", "|" + "|".join("---" for _ in headers) + "|"]
+    for r in rows:
+        lines.append("| " + " | ".join(_fmt(r.get(c)) for c in columns) + " |")
+    return "\n".join(lines)
+
+
+def design_columns(summaries: Sequence[dict[str, Any]]) -> list[str]:
+    """The scalar ``design_*`` columns whose value differs between rows (all when none differ)."""
+    cols: list[str] = []
+    for s in summaries:
+        for k, v in s.items():
+            if k.startswith("design_") and k not in cols and not isinstance(v, (list, dict)):
+                cols.append(k)
+    varying = [k for k in cols if len({repr(s.get(k)) for s in summaries}) > 1]
+    return varying or cols
+
+
+def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]],
+                  objectives: Sequence[str]) -> str:
+    """Best designs then the references, with design fields and mean +- std metrics."""
+    rows = []
+    for k, s in enumerate(best):
+        rows.append({**s, "name": f"#{k + 1} {s['candidate_id']}"})
+    for s in refs:
+        rows.append({**s, "name": REF_NAMES.get(s["candidate_id"], s["candidate_id"])})
+    metric_cols = []
+    for key in dict.fromkeys(("final_tilt_deg", "max_tilt_deg", "final_sink_mm", *objectives)):
+        metric_cols.append(key)
+        for r in rows:
+            spread = f" ± {_fmt(r.get(f'{key}_std'))}" if (r.get("n_seeds") or 0) > 1 else ""
+            r[f"{key}_pm"] = f"{_fmt(r.get(key))}{spread}"
+    dcols = design_columns(rows)
+    cols = ["name", *dcols, "reward", *[f"{k}_pm" for k in metric_cols], "n_seeds"]
+    heads = ["design", *[c.removeprefix("design_") for c in dcols], "reward",
+             *[k for k in metric_cols], "seeds"]
+    return markdown_table(rows, cols, heads)
+
+
+def plot_trace(scores: Sequence[Score], refs: Sequence[Score], path: Path, title: str = "") -> Path:
+    """Loss of each candidate in proposal order, best so far, and reference losses (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    loss = np.array([s.loss for s in scores], dtype=float)
+    fig, ax = plt.subplots(figsize=(6.4, 4.0), dpi=120)
+    x = np.arange(1, len(loss) + 1)
+    ok = np.isfinite(loss)
+    ax.plot(x[ok], loss[ok], "o", ms=4, alpha=0.6, label="candidate")
+    if ok.any():
+        best = np.minimum.accumulate(np.where(ok, loss, np.inf))
+        ax.step(x[np.isfinite(best)], best[np.isfinite(best)], where="post", color="k", label="best so far")
+    for s, ls in zip(refs, ("--", ":"), strict=False):
+        if math.isfinite(s.loss):
+            ax.axhline(s.loss, ls=ls, color="tab:red",
+                       label=f"{REF_NAMES.get(s.candidate.candidate_id, s.candidate.candidate_id)}")
+    ax.set_xlabel("candidate (proposal order)")
+    ax.set_ylabel("loss = -mean reward")
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def plot_pareto(scores: Sequence[Score], refs: Sequence[Score], objectives: Sequence[str], path: Path,
+                title: str = "") -> Path:
+    """Both objectives of every candidate, the non-dominated front and the references (PNG)."""
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    pts = np.array([s.objective_values(objectives) for s in scores], dtype=float).reshape(-1, 2)
+    fig, ax = plt.subplots(figsize=(5.6, 4.4), dpi=120)
+    ok = np.all(np.isfinite(pts), axis=1)
+    ax.plot(pts[ok, 0], pts[ok, 1], "o", ms=4, alpha=0.5, label="candidate")
+    front = pareto_front(pts)
+    if front:
+        f = pts[front][np.argsort(pts[front, 0])]
+        ax.step(f[:, 0], f[:, 1], "-o", where="post", color="k", ms=5, label="Pareto front")
+    for s, m in zip(refs, ("*", "P"), strict=False):
+        v = s.objective_values(objectives)
+        if all(map(math.isfinite, v)):
+            ax.plot(*v, m, ms=12, color="tab:red",
+                    label=REF_NAMES.get(s.candidate.candidate_id, s.candidate.candidate_id))
+    ax.set_xlabel(LABELS.get(objectives[0], objectives[0]))
+    ax.set_ylabel(LABELS.get(objectives[1], objectives[1]))
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
+
+
+def record_best(study: Study, best: Score) -> Path | None:
+    """Re-run the best design on the first bed seed with a rerun recorder into ``best.rrd``."""
+    try:
+        from shake_env import evaluate, viz
+    except ImportError:
+        warnings.warn("shake_env.viz is not available: no rerun recording of the best design", stacklevel=2)
+        return None
+    c = study.config
+    path = study.out / "best.rrd"
+    recorder = viz.make_recorder(str(path))
+    evaluate(best.candidate.design, c.scenario, seed=c.bed_seeds[0], preset=c.preset,
+             cache_dir=c.cache_dir, recorder=recorder)
+    return path
+
+
+def finish_study(study: Study) -> StudyResult:
+    """Rank the candidates, write ``summary.md``, ``best.json`` and the plots; return the result."""
+    c = study.config
+    objectives = c.objectives
+    scores = study.scores
+    ranked = sorted(scores, key=lambda s: (s.loss, s.candidate.candidate_id))
+    best = [s.summary(objectives) for s in ranked[: c.top]]
+    front_idx = pareto_front([s.objective_values(objectives) for s in scores])
+    pareto = sorted((scores[i].summary(objectives) for i in front_idx), key=lambda d: d[objectives[0]])
+    refs = [s.summary(objectives) for s in study.references]
+    title = f"{c.method} on {c.scenario}, preset {c.preset}, bed seeds {list(c.bed_seeds)}"
+    table = results_table(best, refs, objectives)
+    n_fail = sum(not s.ok for s in scores)
+    text = (f"# Design study: {title}\n\n{len(scores)} designs x {len(c.bed_seeds)} beds "
+            f"({n_fail} failed); loss = -mean reward (lower is better).\n\n## Best designs\n\n{table}\n")
+    if c.method == "nsga2":
+        ptable = results_table(pareto, [], objectives)
+        text += f"\n## Pareto front ({' vs '.join(objectives)})\n\n{ptable}\n"
+        table += f"\n\nPareto front ({' vs '.join(objectives)}):\n\n{ptable}"
+    (study.out / "summary.md").write_text(text)
+    (study.out / "best.json").write_text(json.dumps({"best": best, "pareto": pareto, "references": refs},
+                                                    indent=1, default=str))
+    figures: list[Path] = []
+    if c.plots and scores:
+        figures.append(plot_trace(scores, study.references, study.out / "trace.png", title))
+        figures.append(plot_pareto(scores, study.references, objectives, study.out / "pareto.png", title))
+    recording = None
+    if c.rerun_best and ranked and ranked[0].ok:
+        recording = record_best(study, ranked[0])
+    return StudyResult(out_dir=study.out, results_path=study.store.path, scores=scores,
+                       references=study.references, best=best, pareto=pareto, table=table,
+                       figures=figures, recording=recording)

@@ -1,0 +1,268 @@
+"""Stable-Baselines3 PPO and SAC on ``FoundationDesign-v0`` (one step = one design evaluation).
+
+Every episode is one step long (``terminated=True``), so the settings differ from SB3's
+defaults (ECOSYSTEM.md section 4):
+
+- ``gamma = 0`` (nothing to bootstrap); PPO with a short rollout (``n_steps`` per env, default
+  8) and a minibatch that divides ``n_steps * n_envs``; SAC with ``learning_starts`` random
+  designs first (default 16) and one gradient step per simulation;
+- environments in ``SubprocVecEnv(start_method="spawn")`` worker processes (one Numba/torch
+  thread each) when ``n_envs > 1``, a ``DummyVecEnv`` otherwise;
+- SB3's logger writes CSV into ``<out>/logs`` (``SB3_LOGDIR`` is set too, so no empty
+  ``SB3-<time>`` folders appear in the temp dir);
+- every finished episode is appended at once to ``<out>/results.csv`` (the schema of
+  :mod:`agents.common`, ``method = <algo>-train``), so an interrupted run loses no simulation.
+
+After training the model is saved to ``<out>/model.zip`` and the learned (deterministic) design
+is evaluated on ``eval_seeds`` next to No-ring and Ring (``<out>/eval/``).
+"""
+
+from __future__ import annotations
+
+import functools
+import json
+import os
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .common import (
+    Candidate,
+    ResultsStore,
+    Study,
+    StudyConfig,
+    StudyResult,
+    _flatten,
+    design_from_action,
+    limit_threads,
+    package_version,
+)
+
+ALGOS = ("ppo", "sac")
+ENV_ID = "shake_env/FoundationDesign-v0"
+
+
+@dataclass
+class TrainConfig:
+    """One training run. Every field has a flag of the same name in ``shake-env train``."""
+
+    algo: str = "ppo"
+    """ppo or sac"""
+    preset: str = "fast"
+    """DEM preset of the environment"""
+    scenario: str = "study-gamma-1.0"
+    """scenario of the environment (a distribution makes the observation a context)"""
+    total_timesteps: int = 64
+    """simulations to train on (one per step)"""
+    n_envs: int | None = None
+    """parallel environments (SubprocVecEnv, spawn); None = CPU count"""
+    seed: int = 0
+    """seed of the model and of the environments (env i gets seed + i)"""
+    out: str | None = None
+    """run folder; default studies/train-<algo>-<preset>-<scenario>-s<seed>"""
+    cache_dir: str | None = None
+    """settled-bed cache folder (None = shake_env's default)"""
+    learning_rate: float | None = None
+    """None = 3e-3 for PPO, 1e-3 for SAC"""
+    n_steps: int = 8
+    """PPO: steps per environment per rollout"""
+    batch_size: int = 16
+    """minibatch size (PPO: reduced to divide n_steps * n_envs)"""
+    n_epochs: int = 10
+    """PPO: passes over each rollout"""
+    learning_starts: int = 16
+    """SAC: random designs before learning"""
+    eval_seeds: tuple[int, ...] = (0,)
+    """bed seeds the learned design is evaluated on (with No-ring and Ring)"""
+    env_kwargs: dict[str, Any] = field(default_factory=dict)
+    """extra keyword arguments of gym.make"""
+    progress: bool = True
+    """tqdm progress bar"""
+
+    def __post_init__(self) -> None:
+        if self.algo not in ALGOS:
+            raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
+        if self.total_timesteps < 1:
+            raise ValueError(f"total_timesteps must be >= 1, got {self.total_timesteps}")
+        if self.n_envs is not None and self.n_envs < 1:
+            raise ValueError(f"n_envs must be >= 1 or None, got {self.n_envs}")
+        if self.n_steps < 1 or self.batch_size < 1 or self.n_epochs < 1 or self.learning_starts < 0:
+            raise ValueError("n_steps, batch_size and n_epochs must be >= 1 and learning_starts >= 0")
+        self.eval_seeds = tuple(int(s) for s in self.eval_seeds)
+
+    @property
+    def out_dir(self) -> Path:
+        """The run folder."""
+        if self.out:
+            return Path(self.out)
+        return Path("studies") / f"train-{self.algo}-{self.preset}-{self.scenario}-s{self.seed}"
+
+    @property
+    def envs(self) -> int:
+        """Number of parallel environments."""
+        return self.n_envs or os.cpu_count() or 1
+
+
+def _make_env(env_kwargs: dict[str, Any]):
+    """Environment factory run inside each (spawned) worker."""
+    limit_threads()
+    import gymnasium as gym
+
+    import shake_env  # noqa: F401  (registers the env)
+
+    return gym.make(ENV_ID, **env_kwargs)
+
+
+def make_vec_env(config: TrainConfig):
+    """The vectorised training environment (VecMonitor over Subproc/DummyVecEnv), seeded."""
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
+
+    kw = {"preset": config.preset, "scenario": config.scenario, **config.env_kwargs}
+    if config.cache_dir is not None:
+        kw.setdefault("cache_dir", config.cache_dir)
+    fns = [functools.partial(_make_env, kw) for _ in range(config.envs)]
+    venv = SubprocVecEnv(fns, start_method="spawn") if config.envs > 1 else DummyVecEnv(fns)
+    venv.seed(config.seed)
+    return VecMonitor(venv)
+
+
+def build_model(config: TrainConfig, venv):
+    """PPO or SAC with the one-step-episode settings described in the module docstring."""
+    import torch
+    from stable_baselines3 import PPO, SAC
+
+    torch.set_num_threads(1)
+    common = {"seed": config.seed, "device": "cpu", "verbose": 0, "gamma": 0.0,
+              "policy_kwargs": {"net_arch": [64, 64]}}
+    if config.algo == "ppo":
+        rollout = config.n_steps * venv.num_envs
+        batch = min(config.batch_size, rollout)
+        while rollout % batch:
+            batch -= 1
+        return PPO("MlpPolicy", venv, n_steps=config.n_steps, batch_size=batch, n_epochs=config.n_epochs,
+                   learning_rate=config.learning_rate or 3e-3, gae_lambda=1.0, ent_coef=0.0, **common)
+    return SAC("MlpPolicy", venv, learning_starts=config.learning_starts, batch_size=config.batch_size,
+               train_freq=1, gradient_steps=1, buffer_size=max(1000, config.total_timesteps),
+               learning_rate=config.learning_rate or 1e-3, **common)
+
+
+class _ResultsCallback:
+    """SB3 callback: append every finished episode to the results file; tqdm progress."""
+
+    def __new__(cls, store: ResultsStore, config: TrainConfig):
+        from stable_baselines3.common.callbacks import BaseCallback
+
+        class ResultsCallback(BaseCallback):
+            def __init__(self):
+                super().__init__(verbose=0)
+                self.bar = None
+
+            def _on_training_start(self) -> None:
+                if config.progress:
+                    from tqdm.auto import tqdm
+
+                    self.bar = tqdm(total=config.total_timesteps, desc=f"train {config.algo}", unit="sim")
+
+            def _on_step(self) -> bool:
+                infos, dones = self.locals.get("infos", []), self.locals.get("dones", [])
+                actions = self.locals.get("clipped_actions", self.locals.get("actions"))
+                rewards = self.locals.get("rewards")
+                for i, (info, done) in enumerate(zip(infos, dones, strict=False)):
+                    if not done:
+                        continue
+                    row = {"eval_id": f"{config.algo}-train-{self.num_timesteps:06d}-e{i}",
+                           "candidate_id": f"{config.algo}-train-{self.num_timesteps:06d}-e{i}",
+                           "method": f"{config.algo}-train", "status": "ok"}
+                    row.update({k: v for k, v in _flatten(dict(info)).items()
+                                if isinstance(v, (int, float, str, bool, np.number)) and k != "episode"})
+                    if rewards is not None:
+                        row["reward"] = float(np.asarray(rewards)[i])
+                    if actions is not None:
+                        a = np.asarray(actions)[i].ravel()
+                        row.update({f"action_{j}": float(x) for j, x in enumerate(a)})
+                    row["agents_version"] = package_version()
+                    store.append(row)
+                if self.bar is not None:
+                    self.bar.update(len(dones))
+                return True
+
+            def _on_training_end(self) -> None:
+                if self.bar is not None:
+                    self.bar.close()
+
+        return ResultsCallback()
+
+
+def save_model(model, path: str | os.PathLike, config: TrainConfig) -> Path:
+    """Save the model (``.zip``) and its config next to it (``.json``)."""
+    path = Path(path)
+    model.save(path)
+    meta = {k: (list(v) if isinstance(v, tuple) else v) for k, v in asdict(config).items()}
+    path.with_suffix(".json").write_text(json.dumps(meta, indent=1))
+    return path.with_suffix(".zip")
+
+
+def load_model(path: str | os.PathLike, algo: str | None = None):
+    """Load a model saved by :func:`save_model` (``algo`` read from the json when not given)."""
+    from stable_baselines3 import PPO, SAC
+
+    path = Path(path)
+    if algo is None:
+        algo = json.loads(path.with_suffix(".json").read_text())["algo"]
+    if algo not in ALGOS:
+        raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {algo!r}")
+    return {"ppo": PPO, "sac": SAC}[algo].load(path.with_suffix(".zip"), device="cpu")
+
+
+def policy_action(model, config: TrainConfig, seed: int = 0) -> np.ndarray:
+    """The learned deterministic action for the observation ``reset(seed=seed)`` gives."""
+    env = _make_env({"preset": config.preset, "scenario": config.scenario, **config.env_kwargs})
+    try:
+        obs, _ = env.reset(seed=seed)
+        action, _ = model.predict(obs, deterministic=True)
+    finally:
+        env.close()
+    return np.asarray(action, dtype=float)
+
+
+def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> StudyResult:
+    """Evaluate the learned design on ``config.eval_seeds`` next to No-ring and Ring."""
+    action = policy_action(model, config, seed=config.eval_seeds[0])
+    scfg = StudyConfig(method=f"{config.algo}-policy", preset=config.preset, scenario=config.scenario,
+                       budget=1, seed=config.seed, bed_seeds=config.eval_seeds, workers=workers,
+                       out=str(config.out_dir / "eval"), cache_dir=config.cache_dir,
+                       progress=config.progress, plots=False, top=1)
+    with Study(scfg, identity={"policy_action": [float(a) for a in action]}) as study:
+        study.evaluate_references()
+        cand = Candidate(f"{config.algo}-policy", design_from_action(action), action, f"{config.algo}-policy")
+        study.record(study.evaluator.evaluate([cand]))
+        return study.finish()
+
+
+def train(config: TrainConfig):
+    """Train PPO or SAC, save ``<out>/model.zip``, and return the model."""
+    from stable_baselines3.common.logger import configure
+
+    out = config.out_dir
+    out.mkdir(parents=True, exist_ok=True)
+    os.environ.setdefault("SB3_LOGDIR", str((out / "logs").resolve()))
+    store = ResultsStore(out / "results.csv")
+    venv = make_vec_env(config)
+    try:
+        model = build_model(config, venv)
+        model.set_logger(configure(str(out / "logs"), ["csv"]))
+        model.learn(total_timesteps=config.total_timesteps, callback=_ResultsCallback(store, config))
+    finally:
+        venv.close()
+    save_model(model, out / "model.zip", config)
+    return model
+
+
+def run(config: TrainConfig, evaluate: bool = True) -> tuple[Any, StudyResult | None]:
+    """Train, save, and (when ``evaluate``) evaluate the learned design; returns (model, result)."""
+    model = train(config)
+    workers = config.envs if config.envs > 1 else 0
+    result = evaluate_policy(model, config, workers=workers) if evaluate else None
+    return model, result
