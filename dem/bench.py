@@ -1,0 +1,757 @@
+"""Benchmark of the DEM engine (``python -m dem.bench``), optionally side by side with LAMMPS.
+
+The standard bed is SPEC section 2 (4000 grains, r in [1, 1.5] mm, 1050 kg/m^3, 30 cm box,
+25 cm fill region) with the study's contact law softened to ``k_n = 1.2e4 N/m``
+(:meth:`dem.ContactParams.study`), ``dt = t_c/50`` (:func:`dem.time_step`), shaken at
+Gamma = 1, f = 5 Hz, with the No-ring intruder (41 x 41 lattice) placed and settled.
+
+Throughput is ``grain-steps/s = n_grains * n_steps / wall seconds``, measured after
+compilation over a fixed number of shaken steps. Settling the standard bed takes ~0.8 s of
+simulated time (minutes of wall time), so settled beds are cached as dem snapshots in
+``--cache DIR`` (default ``~/.cache/shake_env/bench``), keyed by the parameters' hash and
+the seed.
+
+Sub-benchmarks: ``--presets`` (one ``tiny``/``fast`` design evaluation each, and the largest
+overlap ratio while shaking at Gamma = 1.5), ``--scaling`` (throughput and memory per grain
+at N = 1000 ... 64000), ``--workers 1,2`` (design evaluations per hour with spawn worker
+processes), ``--peer lammps`` (the same shaken bed in LAMMPS's GRANULAR package, see
+:mod:`dem.lammps`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import resource
+import sys
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from . import observe as ob
+from .body import rectangle_body
+from .motion import Sinusoid, WallMotion
+from .params import BedParams, Preset, ShakeParams, params_hash
+from .prepare import deposit, place_body, prepare_bed, release_and_settle
+from .presets import get_preset, make_preset
+from .simulation import Simulation
+from .snapshot import load as load_snapshot
+from .snapshot import save as save_snapshot
+
+DEFAULT_CACHE = Path("~/.cache/shake_env/bench").expanduser()
+"""Default folder of cached settled beds."""
+
+STANDARD_KN = 1.2e4
+"""Normal stiffness of the standard benchmark bed, N/m (issue 2 section 4)."""
+
+INTRUDER_LATTICE = (41, 41)
+"""The No-ring intruder: a 41 x 41 lattice of 1 mm particles (SPEC section 4)."""
+
+
+def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: float = 0.30,
+                    fill_height: float = 0.25) -> Preset:
+    """The benchmark bed: SPEC section 2 with the study's contact law at stiffness ``kn``.
+
+    ``dt = t_c/50`` at the smallest reduced mass, Gamma = 1 at 5 Hz with a one-period
+    cosine ramp, settling threshold 1e-7 J (SPEC section 4).
+
+    Args:
+        kn: normal stiffness, N/m (1.2e4 standard, 1.2e7 the paper's).
+        n_grains: grain count (4000 standard; other values for ``--scaling``).
+        box_width: box width, m.
+        fill_height: deposition region height, m.
+    """
+    bed = BedParams(n_grains, 1.0e-3, 1.5e-3, 1050.0, box_width, fill_height)
+    return make_preset(
+        f"bench-kn{kn:g}-n{n_grains}", kn, bed,
+        ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
+        description="benchmark bed (SPEC section 2) at a chosen kn", trades="benchmark only",
+        max_overlap_ratio=0.1, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=3.0)
+
+
+# ------------------------------------------------------------------------------ bed cache
+def _cache_path(cache: Path, preset: Preset, seed: int, what: str) -> Path:
+    h = params_hash(preset.contact, preset.bed, preset.solver)
+    return Path(cache) / f"{what}_{h}_seed{seed}.npz"
+
+
+def _log(msg: str) -> None:
+    print(f"[bench] {msg}", file=sys.stderr, flush=True)
+
+
+def cached_bed(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE,
+               progress: bool = False) -> Simulation:
+    """The settled bed of ``preset`` (walls at rest), from the cache or prepared and cached."""
+    path = _cache_path(cache, preset, seed, "bed")
+    if path.exists():
+        return load_snapshot(path, preset.contact, preset.bed, preset.solver)
+    _log(f"settling bed {preset.name} (seed {seed}); cached as {path}")
+    t0 = time.perf_counter()
+    sim = prepare_bed(preset, seed, progress=progress)
+    _log(f"bed settled in {sim.time:.3f} s simulated, {time.perf_counter() - t0:.0f} s wall")
+    save_snapshot(sim, path)
+    return sim
+
+
+def intruder_mass(sim: Simulation, nx: int, nz: int) -> float:
+    """Isodensity mass of an ``nx`` x ``nz`` lattice body for this bed, kg (SPEC section 4)."""
+    body = rectangle_body(nx, nz)
+    d_mean = 2.0 * float(sim.radius[: sim.n_grains].mean())
+    return body.mass_for_density(ob.effective_density(sim) * d_mean)
+
+
+def cached_bed_with_intruder(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE,
+                             progress: bool = False) -> Simulation:
+    """The settled bed with the No-ring intruder placed at mid-box, released and settled."""
+    path = _cache_path(cache, preset, seed, "bed+noring")
+    if path.exists():
+        return load_snapshot(path, preset.contact, preset.bed, preset.solver)
+    sim = cached_bed(preset, seed, cache, progress)
+    body = rectangle_body(*INTRUDER_LATTICE)
+    place_body(sim, body, preset.bed.box_width / 2, intruder_mass(sim, *INTRUDER_LATTICE))
+    _log("settling the intruder")
+    release_and_settle(sim, preset, progress=progress)
+    save_snapshot(sim, path)
+    return sim
+
+
+def main_prepare(argv: list[str] | None = None) -> None:
+    """Prepare (and cache) the standard bed with its intruder; used to warm the cache."""
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE)
+    ap.add_argument("--kn", type=float, default=STANDARD_KN)
+    a = ap.parse_args(argv)
+    cached_bed_with_intruder(standard_preset(a.kn), 0, a.cache, progress=False)
+
+
+# ------------------------------------------------------------------------------ wall motion
+@dataclass(frozen=True)
+class WiggleMotion(WallMotion):
+    """LAMMPS's ``wiggle``: ``x_w(t) = A (1 - cos(2 pi f t))``, ``v_w = A w sin(w t)``.
+
+    Used to run dem with exactly the wall law of ``fix wall/gran ... wiggle x A 1/f``. It
+    starts at rest at x_w = 0 but with the full acceleration ``A w^2 = Gamma g``.
+
+    Attributes:
+        amplitude: A, m (>= 0).
+        frequency: f, Hz (> 0).
+    """
+
+    amplitude: float
+    frequency: float
+
+    def __post_init__(self) -> None:
+        if not (self.amplitude >= 0 and math.isfinite(self.amplitude)):
+            raise ValueError(f"amplitude = {self.amplitude} must be >= 0")
+        if not (self.frequency > 0 and math.isfinite(self.frequency)):
+            raise ValueError(f"frequency = {self.frequency} must be > 0")
+
+    def displacement(self, t):
+        """x_w(t) = A (1 - cos w t), m."""
+        w = 2.0 * math.pi * self.frequency
+        return self.amplitude * (1.0 - np.cos(w * np.asarray(t, dtype=float)))
+
+    def velocity(self, t):
+        """v_w(t) = A w sin w t, m/s."""
+        w = 2.0 * math.pi * self.frequency
+        return self.amplitude * w * np.sin(w * np.asarray(t, dtype=float))
+
+    def to_dict(self) -> dict:
+        """As a displacement series is not needed here; snapshots of wiggled runs are not saved."""
+        raise NotImplementedError("WiggleMotion is for benchmarks only and is not saved in snapshots")
+
+
+# ------------------------------------------------------------------------------ measuring
+def peak_rss_bytes() -> int:
+    """Peak resident set size of this process (Linux ``ru_maxrss`` is in KiB), bytes."""
+    return int(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss) * 1024
+
+
+def state_bytes(sim: Simulation) -> int:
+    """Bytes held by the simulation's numpy arrays (state, neighbour list, histories)."""
+    return int(sum(v.nbytes for v in vars(sim).values() if isinstance(v, np.ndarray)))
+
+
+def load_avg() -> str:
+    """The 1-minute load average and the CPU count, for the record next to every timing."""
+    la = os.getloadavg()
+    return f"load {la[0]:.2f} {la[1]:.2f} {la[2]:.2f} on {os.cpu_count()} CPUs"
+
+
+@dataclass
+class Throughput:
+    """Timed shaken steps.
+
+    Attributes:
+        n_grains: grains (body particles not counted).
+        n_steps: steps timed.
+        wall: wall time, s.
+        rebuilds: neighbour-list rebuilds during the timed steps.
+        load: load average at the end.
+    """
+
+    n_grains: int
+    n_steps: int
+    wall: float
+    rebuilds: int
+    load: str
+
+    @property
+    def steps_per_s(self) -> float:
+        """Steps per wall second."""
+        return self.n_steps / self.wall
+
+    @property
+    def grain_steps_per_s(self) -> float:
+        """``n_grains * n_steps / wall``."""
+        return self.n_grains * self.n_steps / self.wall
+
+
+def time_steps(sim: Simulation, n_steps: int, callback=None, every: int | None = None) -> Throughput:
+    """Advance ``n_steps`` and time it (compile first with :func:`warm_up`)."""
+    r0 = sim.n_rebuilds
+    t0 = time.perf_counter()
+    sim.advance(n_steps, callback=callback, every=every)
+    wall = time.perf_counter() - t0
+    return Throughput(sim.n_grains, n_steps, wall, sim.n_rebuilds - r0, load_avg())
+
+
+def warm_up(preset: Preset) -> float:
+    """Compile (or load from Numba's cache) every kernel on a throw-away 50-grain bed; wall s."""
+    t0 = time.perf_counter()
+    bed = BedParams(50, preset.bed.r_min, preset.bed.r_max, preset.bed.density, 0.05, 0.03)
+    pos, rad = deposit(bed, 0)
+    sim = Simulation(preset.contact, bed, preset.solver, pos, rad)
+    sim.advance(5)
+    body = rectangle_body(3, 3)
+    place_body(sim, body, 0.025, 1e-4)
+    sim.advance(5)
+    sim.kinetic_energy()
+    return time.perf_counter() - t0
+
+
+def shaken_standard(preset: Preset, seed: int, cache: Path, skip: float) -> Simulation:
+    """The standard bed with intruder after ``skip`` s of shaking (cached), shaking on."""
+    path = _cache_path(cache, preset, seed, f"bed+noring+shaken{skip:g}")
+    if path.exists():
+        return load_snapshot(path, preset.contact, preset.bed, preset.solver)
+    sim = cached_bed_with_intruder(preset, seed, cache)
+    sim.set_wall_motion(Sinusoid.from_shake(preset.shake))
+    ob.mark_shake_start(sim)
+    if skip > 0:
+        _log(f"shaking {skip:g} s to pass the ramp (cached as {path.name})")
+        sim.advance(duration=skip)
+        save_snapshot(sim, path)
+    return sim
+
+
+# ------------------------------------------------------------------------------ design evaluation
+@dataclass
+class Evaluation:
+    """One design evaluation with dem only (bed from the cache).
+
+    Attributes:
+        preset: preset name.
+        wall: wall time of place + release + settle + shake, s.
+        settle_wall: of which settling the released intruder, s.
+        steps: steps run (settling + shaking).
+        depth: final sinking h, m.
+        tilt: final tilt theta, rad.
+        max_overlap_shaking: largest overlap ratio seen while shaking.
+        gamma: Gamma of the shaking.
+        load: load average at the end.
+    """
+
+    preset: str
+    wall: float
+    settle_wall: float
+    steps: int
+    depth: float
+    tilt: float
+    max_overlap_shaking: float
+    gamma: float
+    load: str
+
+
+def evaluate_design(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE, gamma: float | None = None,
+                    x_center: float | None = None) -> Evaluation:
+    """Place the No-ring intruder on the cached settled bed, release, settle, shake; time it.
+
+    Args:
+        preset: the preset (its bed is taken from the cache, prepared on first use, untimed).
+        seed: bed seed.
+        cache: bed cache folder.
+        gamma: shaking Gamma (default: the preset's).
+        x_center: intruder x, m (default mid-box).
+    """
+    sim = cached_bed(preset, seed, cache)
+    shake = preset.shake if gamma is None else preset.shake.__class__(
+        gamma=gamma, frequency=preset.shake.frequency, duration=preset.shake.duration,
+        ramp_periods=preset.shake.ramp_periods)
+    t0 = time.perf_counter()
+    step0 = sim.step
+    body = rectangle_body(*INTRUDER_LATTICE)
+    x = preset.bed.box_width / 2 if x_center is None else x_center
+    place_body(sim, body, x, intruder_mass(sim, *INTRUDER_LATTICE))
+    release_and_settle(sim, preset)
+    t1 = time.perf_counter()
+    sim.set_wall_motion(Sinusoid.from_shake(shake))
+    ob.mark_shake_start(sim)
+    sim.max_overlap_seen = 0.0
+    sim.advance(duration=shake.duration)
+    wall = time.perf_counter() - t0
+    return Evaluation(preset.name, wall, t1 - t0, sim.step - step0, ob.depth(sim), ob.tilt(sim),
+                      sim.max_overlap_seen, shake.gamma, load_avg())
+
+
+def _evaluate_worker(args: tuple[str, int, str, float]) -> float:
+    name, seed, cache, x = args
+    return evaluate_design(get_preset(name), seed, Path(cache), x_center=x).wall
+
+
+def evaluations_per_hour(preset_name: str, workers: int, n_evals: int, cache: Path) -> tuple[float, float]:
+    """Design evaluations per hour with ``workers`` spawn processes (bed cache shared).
+
+    Returns:
+        (evaluations per hour, wall s of the batch).
+    """
+    import concurrent.futures as cf
+    import multiprocessing as mp
+
+    p = get_preset(preset_name)
+    cached_bed(p, 0, cache)  # make sure the workers only read the cache
+    xs = np.linspace(0.4, 0.6, n_evals) * p.bed.box_width
+    jobs = [(preset_name, 0, str(cache), float(x)) for x in xs]
+    ctx = mp.get_context("spawn")
+    with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
+        list(pool.map(_evaluate_worker, jobs[:workers]))  # start and warm every worker
+        t0 = time.perf_counter()
+        list(pool.map(_evaluate_worker, jobs))
+        wall = time.perf_counter() - t0
+    return 3600.0 * n_evals / wall, wall
+
+
+# ------------------------------------------------------------------------------ profile
+@dataclass
+class Profile:
+    """Where a step's time goes, measured on one state.
+
+    Attributes:
+        step: wall per full step (``run_steps``, averaged over the advance), s.
+        forces: wall per ``compute_forces`` call on the same state, s.
+        rebuild: wall per ``build_neighbors`` call on the same state, s.
+        rebuilds_per_step: neighbour rebuilds per step during the advance.
+        pairs_per_particle: Verlet-list pairs per particle.
+        contacts_per_particle: touching pairs per particle.
+        n_particles: grains + body surface particles.
+    """
+
+    step: float
+    forces: float
+    rebuild: float
+    rebuilds_per_step: float
+    pairs_per_particle: float
+    contacts_per_particle: float
+    n_particles: int
+
+    @property
+    def integrate_other(self) -> float:
+        """Step time not in forces or amortised rebuilds (integration, wall checks, bodies), s."""
+        return self.step - self.forces - self.rebuild * self.rebuilds_per_step
+
+    def lines(self) -> list[str]:
+        """Human-readable summary."""
+        s = self.step
+        reb = self.rebuild * self.rebuilds_per_step
+        return [
+            f"  per step {s * 1e6:8.1f} us = forces {self.forces * 1e6:.1f} us ({100 * self.forces / s:.0f}%)"
+            f" + rebuilds {reb * 1e6:.1f} us ({100 * reb / s:.0f}%; {self.rebuild * 1e3:.2f} ms each,"
+            + (f" every {1 / self.rebuilds_per_step:.0f} steps)" if self.rebuilds_per_step > 0
+               else " none during the advance)")
+            + f" + integration/other {self.integrate_other * 1e6:.1f} us"
+            + f" ({100 * self.integrate_other / s:.0f}%)",
+            f"  {self.n_particles} particles, {self.pairs_per_particle:.2f} list pairs and "
+            f"{self.contacts_per_particle:.2f} contacts per particle; force loop "
+            f"{self.forces / self.n_particles * 1e9:.1f} ns/particle,"
+            f" {self.forces / max(self.pairs_per_particle * self.n_particles, 1) * 1e9:.1f} ns/pair",
+        ]
+
+
+_LOOPS: tuple | None = None
+
+
+def _profiling_loops():
+    """Jitted loops calling the kernels ``k`` times (no Python dispatch cost in the timing).
+
+    Compiled on first use and not cached on disk: Numba's cache would not notice edits to
+    the kernels, which live in another file.
+    """
+    global _LOOPS
+    if _LOOPS is None:
+        import numba
+
+        from . import kernels
+
+        cf = kernels.compute_forces
+        bn = kernels.build_neighbors
+
+        @numba.njit
+        def loop_forces(k, *args):  # pragma: no cover - jitted
+            out = (0.0, -1)
+            for _ in range(k):
+                out = cf(*args)
+            return out
+
+        @numba.njit
+        def loop_build(k, *args):  # pragma: no cover - jitted
+            m = 0
+            for _ in range(k):
+                m += bn(*args)[0].shape[0]
+            return m
+
+        _LOOPS = (loop_forces, loop_build)
+    return _LOOPS
+
+
+def profile_step(sim: Simulation, n_steps: int, repeats: int = 200) -> Profile:
+    """Time ``run_steps`` (via ``advance``) against ``compute_forces`` and ``build_neighbors``.
+
+    Both kernels run ``repeats`` times inside a jitted loop on the state reached after the
+    advance. ``compute_forces`` gets ``dt_hist = 0`` and copies of every array it writes, and
+    ``build_neighbors`` writes into fresh arrays, so the state is unchanged.
+    """
+    r0 = sim.n_rebuilds
+    t0 = time.perf_counter()
+    sim.advance(n_steps)
+    step = (time.perf_counter() - t0) / n_steps
+    rps = (sim.n_rebuilds - r0) / n_steps
+    c = sim.contact
+    xw, vw = sim.wall_state()
+    args = (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
+            sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius, sim.cmass,
+            sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(),
+            sim.nl_fn.copy(), sim.nl_ft.copy())
+    loop_forces, loop_build = _profiling_loops()
+    loop_forces(1, *args)
+    t0 = time.perf_counter()
+    loop_forces(repeats, *args)
+    forces = (time.perf_counter() - t0) / repeats
+    n = sim.n_particles
+    nb_repeats = max(5, repeats // 10)
+    bargs = (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j, sim.nl_hist,
+             sim.nl_fn, sim.nl_ft, np.zeros(n + 1, np.int32), len(sim.nl_j))
+    loop_build(1, *bargs)
+    t0 = time.perf_counter()
+    loop_build(nb_repeats, *bargs)
+    rebuild = (time.perf_counter() - t0) / nb_repeats
+    n_pairs = int(sim.nl_start[n])
+    n_contacts = len(ob.contacts(sim, walls=False))
+    return Profile(step, forces, rebuild, rps, n_pairs / n, n_contacts / n, n)
+
+
+# ------------------------------------------------------------------------------ scaling beds
+def lattice_bed(n_grains: int, seed: int = 0, depth: float = 0.08, gap: float = 5e-5,
+                r_min: float = 1.0e-3, r_max: float = 1.5e-3) -> tuple[BedParams, np.ndarray, np.ndarray]:
+    """A dense bed built at once: polydisperse grains on a jittered triangular lattice.
+
+    The lattice pitch is ``2 r_max + gap`` so no two grains overlap; rows are ``depth`` deep
+    in total and the box is as wide as ``n_grains`` needs. After a few thousand steps under
+    gravity it is a dense (area fraction ~0.6) bed: cheap to build at any N, which the
+    scaling benchmark needs (deposition and settling would take far longer than the timing).
+
+    Returns:
+        (bed parameters, positions (n, 2), radii (n,)), m.
+    """
+    pitch = 2.0 * r_max + gap
+    dz = pitch * math.sqrt(3.0) / 2.0
+    rows = max(1, round(depth / dz))
+    per_row = math.ceil(n_grains / rows)
+    width = (per_row + 0.5) * pitch + gap
+    rng = np.random.default_rng(seed)
+    k = np.arange(n_grains)
+    row, col = k // per_row, k % per_row
+    x = gap + r_max + col * pitch + 0.5 * pitch * (row % 2) + rng.uniform(-0.4, 0.4, n_grains) * gap
+    z = r_max + gap + row * dz
+    rad = rng.uniform(r_min, r_max, n_grains)
+    mean_area = math.pi * (r_min**2 + r_min * r_max + r_max**2) / 3.0
+    fill = max(float(z.max()) + r_max, n_grains * mean_area / (0.4 * width))
+    bed = BedParams(n_grains, r_min, r_max, 1050.0, width, fill)
+    return bed, np.column_stack([x, z]), rad
+
+
+def scaling_point(n_grains: int, n_steps: int, kn: float = STANDARD_KN, settle_steps: int = 3000
+                  ) -> tuple[Throughput, int, Profile | None]:
+    """Throughput of a dense shaken lattice bed of ``n_grains`` (Gamma = 1, 5 Hz wiggle)."""
+    bed, pos, rad = lattice_bed(n_grains)
+    base = standard_preset(kn)
+    preset = make_preset("scaling", kn, bed, base.shake, "", "", max_overlap_ratio=0.2)
+    sim = Simulation(preset.contact, bed, preset.solver, pos, rad)
+    sim.advance(settle_steps)
+    sim.set_wall_motion(WiggleMotion(base.shake.amplitude, base.shake.frequency))
+    sim.advance(settle_steps)
+    tp = time_steps(sim, n_steps)
+    return tp, state_bytes(sim), None
+
+
+# ------------------------------------------------------------------------------ peer (LAMMPS)
+def remove_overlaps(sim: Simulation, tol: float = 1e-10, max_iter: int = 2000) -> np.ndarray:
+    """Grain positions with every grain-grain and grain-wall overlap pushed apart (m).
+
+    Jacobi iterations over the pairs of the current Verlet list: each overlapping pair moves
+    apart by half its overlap each, walls push grains back inside. Used to start a stiffer
+    (kn = 1.2e7) run from a bed settled with soft springs without an explosive release of
+    the soft overlaps.
+    """
+    n = sim.n_grains
+    m = int(sim.nl_start[n])
+    i = np.repeat(np.arange(n), np.diff(sim.nl_start[: n + 1]))
+    j = sim.nl_j[:m].astype(np.int64)
+    keep = j < n
+    i, j = i[keep], j[keep]
+    pos = sim.pos[:n].copy()
+    r = sim.radius[:n]
+    w = sim.bed.box_width
+    for _ in range(max_iter):
+        d = pos[i] - pos[j]
+        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
+        delta = r[i] + r[j] - dist
+        hit = delta > 0
+        worst = float(delta.max(initial=0.0))
+        np.clip(pos[:, 0], r + tol, w - r - tol, out=pos[:, 0])
+        np.maximum(pos[:, 1], r + tol, out=pos[:, 1])
+        if worst < tol:
+            break
+        push = (0.5 * (delta[hit] + tol) / dist[hit])[:, None] * d[hit]
+        np.add.at(pos, i[hit], push)
+        np.add.at(pos, j[hit], -push)
+    return pos
+
+
+@dataclass
+class PeerResult:
+    """One side-by-side run.
+
+    Attributes:
+        kn: normal stiffness, N/m.
+        n_steps: shaken steps in each engine.
+        dt: time step, s.
+        dem: dem's throughput.
+        lammps: LAMMPS's parsed run.
+        ke_dem: (k, 2) (step, grain KE J) samples from dem.
+        ke_lammps: (k, 2) samples from LAMMPS (translational + rotational).
+        dem_rebuilds: dem's neighbour rebuilds.
+        load_before: load average before the LAMMPS run.
+        lammps_classic: LAMMPS with the classic wall fix (timing only), or None.
+    """
+
+    kn: float
+    n_steps: int
+    dt: float
+    dem: Throughput
+    lammps: object
+    ke_dem: np.ndarray
+    ke_lammps: np.ndarray
+    dem_rebuilds: int
+    load_before: str
+    lammps_classic: object = None
+
+    @property
+    def ratio(self) -> float:
+        """Dem grain-steps/s over LAMMPS grain-steps/s (same physics: granular walls)."""
+        return self.dem.grain_steps_per_s / self.lammps.grain_steps_per_s
+
+    @property
+    def ratio_classic(self) -> float:
+        """Dem over LAMMPS with the (cheaper) classic wall fix; nan if not run."""
+        if self.lammps_classic is None:
+            return math.nan
+        return self.dem.grain_steps_per_s / self.lammps_classic.grain_steps_per_s
+
+    def ke_check(self) -> tuple[float, float, float]:
+        """(mean KE dem, mean KE LAMMPS, relative difference) over the samples after step 0."""
+        a = self.ke_dem[1:, 1].mean()
+        b = self.ke_lammps[1:, 1].mean()
+        return float(a), float(b), float(abs(a - b) / max(abs(b), 1e-300))
+
+
+KE_TOLERANCE = 0.05
+"""Allowed relative difference of the mean bed kinetic energy between dem and LAMMPS."""
+
+
+def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Path | None = None,
+                samples: int = 50, classic: bool = True) -> PeerResult:
+    """Run the settled standard bed (no intruder) shaken with the wiggle law in both engines.
+
+    Both start from the same state: the cached bed settled at kn = 1.2e4 N/m, fresh contact
+    history (LAMMPS reads none); for a stiffer ``kn`` its overlaps are removed first
+    (:func:`remove_overlaps`) and velocities set to zero.
+    """
+    import tempfile
+
+    from . import lammps
+
+    soft = cached_bed(standard_preset(STANDARD_KN), seed, cache)
+    preset = standard_preset(kn)
+    n = soft.n_grains
+    if kn == STANDARD_KN:
+        pos, vel, omega = soft.pos[:n].copy(), soft.vel[:n].copy(), soft.omega[:n].copy()
+    else:
+        pos, vel, omega = remove_overlaps(soft), np.zeros((n, 2)), np.zeros(n)
+    rad = soft.radius[:n].copy()
+    shake = preset.shake
+    every = max(1, n_steps // samples)
+    workdir = Path(tempfile.mkdtemp(prefix="dem_lammps_")) if workdir is None else Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    w = preset.bed.box_width
+    box = (-0.01, w + 2.0 * shake.amplitude + 0.01, -0.01, float(pos[:, 1].max()) + 0.25)
+    lammps.write_data(workdir / "bed.data", pos, rad, preset.bed.density, box, vel, omega)
+    run = lammps.LammpsRun(n_steps, every, shake.amplitude, shake.frequency, w)
+    script = lammps.input_script("bed.data", preset.contact, preset.solver, run)
+
+    warm_up(preset)
+    sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad, vel)
+    sim.omega[:n] = omega
+    sim.refresh()
+    sim.set_wall_motion(WiggleMotion(shake.amplitude, shake.frequency))
+    ke = [(0, sim.kinetic_energy())]
+    s0 = sim.step
+
+    def record(s: Simulation) -> None:
+        ke.append((s.step - s0, s.kinetic_energy()))
+
+    tp = time_steps(sim, n_steps, callback=record, every=every)
+    load_before = load_avg()
+    res = lammps.run(workdir, script)
+    if not math.isclose(res.total_mass, float(sim.mass[:n].sum()), rel_tol=1e-9):
+        raise RuntimeError(f"LAMMPS total mass {res.total_mass} != dem's {sim.mass[:n].sum()}")
+    ke_l = np.column_stack([res.thermo[:, 0], res.thermo[:, 1] + res.thermo[:, 2]])
+    res_c = None
+    if classic:
+        res_c = lammps.run(workdir / "classic", lammps.input_script(
+            "../bed.data", preset.contact, preset.solver, run, walls="classic"))
+    return PeerResult(kn, n_steps, preset.solver.dt, tp, res, np.array(ke), ke_l, tp.rebuilds,
+                      load_before, res_c)
+
+
+# ------------------------------------------------------------------------------ report
+def _mib(b: float) -> str:
+    return f"{b / 2**20:.1f} MiB"
+
+
+def _print_peer(r: PeerResult) -> None:
+    lm = r.lammps
+    ke_d, ke_l, rel = r.ke_check()
+    print(f"peer LAMMPS, kn = {r.kn:g} N/m, dt = {r.dt:.3e} s, {r.n_steps} shaken steps (wiggle "
+          f"A(1 - cos wt), Gamma = 1, 5 Hz), {r.dem.n_grains} grains, no intruder, serial:")
+    print(f"  dem    {r.dem.grain_steps_per_s:10.3e} grain-steps/s  ({r.dem.wall:.2f} s, "
+          f"{r.dem_rebuilds} neighbour rebuilds)  [{r.dem.load}]")
+    print(f"  LAMMPS {lm.grain_steps_per_s:10.3e} grain-steps/s  ({lm.loop_time:.2f} s, "
+          f"{lm.neighbor_builds} neighbour builds; " + ", ".join(
+              f"{k} {v:.2f} s" for k, v in lm.breakdown.items() if v > 0.005) + f")  [{r.load_before}]")
+    if r.lammps_classic is not None:
+        lc = r.lammps_classic
+        print(f"  LAMMPS {lc.grain_steps_per_s:10.3e} grain-steps/s with the classic wall fix "
+              f"(timing only; {lc.loop_time:.2f} s)")
+    print(f"  ratio dem/LAMMPS = {r.ratio:.2f} (same physics)"
+          + (f", {r.ratio_classic:.2f} against classic walls" if r.lammps_classic is not None else ""))
+    ok = "agree" if rel <= KE_TOLERANCE else "DISAGREE"
+    print(f"  cross-check, mean bed kinetic energy over {len(r.ke_dem) - 1} samples: dem {ke_d:.6e} J, "
+          f"LAMMPS {ke_l:.6e} J, relative difference {rel:.2e} (tolerance {KE_TOLERANCE:g}): {ok}")
+
+
+def main(argv: list[str] | None = None) -> int:
+    """Command-line entry point (``python -m dem.bench --help``)."""
+    ap = argparse.ArgumentParser(prog="python -m dem.bench", description=__doc__.split("\n\n")[0])
+    ap.add_argument("--steps", type=int, default=None, help="shaken steps timed (default 20000; quick 2000)")
+    ap.add_argument("--quick", action="store_true", help="the tiny preset's bed, few steps, tiny evaluation")
+    ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="settled-bed cache folder")
+    ap.add_argument("--skip", type=float, default=None,
+                    help="shaking (s) before the timed steps, past the ramp (default 0.2; cached)")
+    ap.add_argument("--presets", action="store_true",
+                    help="also per preset: evaluation wall time and largest overlap at Gamma = 1.5")
+    ap.add_argument("--scaling", action="store_true", help="throughput at N = 1000 ... 64000")
+    ap.add_argument("--scaling-n", default="1000,4000,16000,64000", help="grain counts for --scaling")
+    ap.add_argument("--workers", default=None, help="e.g. 1,2: evaluations/hour with spawn workers")
+    ap.add_argument("--workers-preset", default="tiny", help="preset for --workers (tiny or fast)")
+    ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")
+    ap.add_argument("--peer-steps", type=int, default=None, help="steps for --peer at kn = 1.2e4")
+    ap.add_argument("--peer-stiff-steps", type=int, default=None, help="steps for --peer at kn = 1.2e7")
+    ap.add_argument("--no-eval", action="store_true", help="skip the design evaluations")
+    ap.add_argument("--no-profile", action="store_true", help="skip the step profile")
+    a = ap.parse_args(argv)
+    quick = a.quick
+    n_steps = a.steps if a.steps is not None else (2000 if quick else 20000)
+    skip = a.skip if a.skip is not None else (0.0 if quick else 0.2)
+    if quick:
+        tiny = get_preset("tiny")
+        preset = tiny.replace(name="bench-quick", shake=ShakeParams(1.0, 5.0, 1.0, 1.0))
+    else:
+        preset = standard_preset()
+    print(f"dem benchmark: {preset.bed.n_grains} grains, r in [{preset.bed.r_min * 1e3:g}, "
+          f"{preset.bed.r_max * 1e3:g}] mm, box {preset.bed.box_width * 100:g} cm, "
+          f"kn = {preset.contact.kn:g} N/m, "
+          f"dt = {preset.solver.dt:.3e} s (t_c/50), skin {preset.solver.skin * 1e3:g} mm, "
+          f"Gamma = {preset.shake.gamma:g} at {preset.shake.frequency:g} Hz, No-ring intruder "
+          f"{INTRUDER_LATTICE[0]}x{INTRUDER_LATTICE[1]}")
+    print(f"  machine: {load_avg()} (shared: timings are inflated by contention)")
+    print(f"  kernel compile / cache load: {warm_up(preset):.1f} s")
+    sim = shaken_standard(preset, 0, a.cache, skip)
+    n_body = sim.n_particles - sim.n_grains
+    tp = time_steps(sim, n_steps)
+    print(f"  throughput: {n_steps} shaken steps (after {skip:g} s of shaking) in {tp.wall:.2f} s: "
+          f"{tp.steps_per_s:.0f} steps/s, {tp.grain_steps_per_s:.3e} grain-steps/s "
+          f"({sim.n_grains} grains + {n_body} intruder surface particles; {tp.rebuilds} rebuilds)"
+          f"  [{tp.load}]")
+    if not a.no_profile:
+        prof = profile_step(sim, max(200, n_steps // 10))
+        print("  profile:")
+        for line in prof.lines():
+            print("  " + line)
+    print(f"  state: {state_bytes(sim) / sim.n_grains:.0f} bytes/grain ({_mib(state_bytes(sim))})")
+    if not a.no_eval:
+        names = ["tiny"] if quick else ["fast", "tiny"]
+        for name in names:
+            p = get_preset(name)
+            cached_bed(p, 0, a.cache)
+            ev = evaluate_design(p, 0, a.cache)
+            print(f"  design evaluation {name}: {ev.wall:.1f} s wall ({ev.settle_wall:.1f} s release+settle, "
+                  f"{ev.steps} steps; h = {ev.depth * 1e3:.2f} mm, theta = {math.degrees(ev.tilt):.2f} deg)"
+                  f"  [{ev.load}]")
+    if a.presets:
+        for name in ["tiny"] if quick else ["fast", "tiny"]:
+            p = get_preset(name)
+            ev = evaluate_design(p, 0, a.cache, gamma=1.5)
+            print(f"  preset {name}: largest overlap ratio while shaking at Gamma = 1.5: "
+                  f"{ev.max_overlap_shaking:.4f} (of min(r_i, r_j); limit {p.solver.max_overlap_ratio:g}); "
+                  f"evaluation {ev.wall:.1f} s  [{ev.load}]")
+    if a.scaling:
+        print("  scaling (dense lattice beds, ~8 cm deep, shaken with the wiggle law):")
+        base = None
+        for n in [int(v) for v in a.scaling_n.split(",")]:
+            steps = max(200, (2000 if quick else 8_000_000) // max(n, 1) * 10) if a.steps is None else n_steps
+            tpn, nbytes, _ = scaling_point(n, steps, settle_steps=500 if quick else 3000)
+            cost = tpn.wall / (n * steps)
+            base = cost if base is None else base
+            print(f"    N = {n:6d}: {tpn.grain_steps_per_s:.3e} grain-steps/s, "
+                  f"{cost * 1e9:.1f} ns/grain-step "
+                  f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {steps} steps, "
+                  f"{tpn.rebuilds} rebuilds  [{tpn.load}]")
+    if a.workers:
+        for w in [int(v) for v in a.workers.split(",")]:
+            per_h, wall = evaluations_per_hour(a.workers_preset, w, 2 * w, a.cache)
+            print(f"  {a.workers_preset} evaluations with {w} spawn worker(s): {per_h:.0f} per hour "
+                  f"({2 * w} in {wall:.1f} s)  [{load_avg()}]")
+    if a.peer == "lammps":
+        soft = a.peer_steps or (2000 if quick else 20000)
+        stiff = a.peer_stiff_steps or (500 if quick else 5000)
+        for kn, steps in ((STANDARD_KN, soft), (1.2e7, stiff)):
+            _print_peer(peer_lammps(kn, steps, a.cache))
+    print(f"  peak memory (RSS): {_mib(peak_rss_bytes())}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

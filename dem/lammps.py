@@ -1,0 +1,325 @@
+"""Export a dem bed to LAMMPS (GRANULAR package), run LAMMPS serially, parse its output.
+
+Used by ``python -m dem.bench --peer lammps`` to run the same shaken bed in both engines.
+LAMMPS comes from the optional extra ``[bench]`` (PyPI ``lammps[mpi]``; plain ``lammps``
+lacks the MPI runtime its binary links to). The raw binary ``site-packages/lammps/lmp``
+needs the venv's ``lib`` folder (``libmpi.so.12`` from PyPI ``mpich``) on LD_LIBRARY_PATH;
+:func:`lammps_env` sets it.
+
+Mapping of the quasi-2D model (dem's x-z plane is LAMMPS's x-y plane, ``dimension 2``):
+
+- ``atom_style sphere``; the data file's density column is the grain density, and LAMMPS
+  computes ``m = 4/3 pi r^3 rho`` even in 2d (checked: ``mass(all)`` equals dem's total
+  mass), so masses are dem's. ``fix nve/sphere`` uses the solid-sphere inertia
+  ``I = 2/5 m r^2``, as dem does.
+- Contact law: ``pair_style gran/hooke/history Kn Kt gamma_n gamma_t xmu 1 limit_damping``.
+  For the Hookean style in ``units si`` Kn and Kt are N/m; gamma_n and gamma_t are 1/s and
+  multiply ``m_eff`` (``damp = meff*gamma_n*vnnr``), exactly dem's
+  ``F = (k_n delta - m_eff gamma_n v_n) - (k_t xi + m_eff gamma_t v_t)``; dampflag 1 keeps
+  tangential damping; ``limit_damping`` clamps the normal force at zero (never attractive),
+  as dem does. The Coulomb rescaling of the shear displacement is the same formula.
+- Walls: an ``xplane 0 W`` pair of side walls and a ``yplane 0 NULL`` floor, both
+  ``wiggle x A 1/f``. Wiggle moves a wall as ``x0 + A (1 - cos w t)``; a floor given
+  ``wiggle x`` only gets the tangential velocity ``A w sin w t``. dem runs the same law
+  through :class:`dem.bench.WiggleMotion`. The wall contact law is written in the
+  ``granular`` syntax (``hooke Kn gamma_n tangential linear_history Kt gamma_t/gamma_n mu
+  damping mass_velocity limit_damping``), which is the same Hookean law: measured in LAMMPS
+  2025.7.22 (PyPI), the classic ``fix wall/gran hooke/history`` with ``wiggle`` hardly drags
+  a grain resting on the floor (tangential force ~1e-3 of the rolling force after 1000
+  steps), while the ``granular`` form gives the rolling grain of dem (a = 2/7 a_floor) and
+  the whole shaken bed's kinetic energy agrees with dem to 6 digits over the first 5000
+  steps. The classic form is kept (``walls="classic"``) for timing only.
+- Neighbours: ``neighbor SKIN bin`` + ``neigh_modify delay 0 every 1 check yes``: rebuilt when
+  any atom moved more than skin/2 since the last build, dem's rule, with dem's skin.
+- Gravity ``fix gravity g vector 0 -1 0``; ``fix enforce2d``; serial (1 MPI rank,
+  ``OMP_NUM_THREADS=1``, no ``/omp`` suffix).
+- Kinetic energy for the cross-check: ``compute ke`` + ``compute erotate/sphere`` on the
+  grains, ``thermo_modify norm no``.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+import subprocess
+import sys
+import sysconfig
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .params import G_EARTH, ContactParams, SolverParams
+
+GRAIN_TYPE = 1
+"""LAMMPS atom type of the grains."""
+
+
+def lammps_binary() -> Path | None:
+    """Path of the raw LAMMPS executable shipped by PyPI ``lammps``, or None if not installed."""
+    purelib = Path(sysconfig.get_paths()["purelib"])
+    for cand in (purelib / "lammps" / "lmp", Path(sys.prefix) / "bin" / "lmp.bin"):
+        if cand.is_file() and os.access(cand, os.X_OK):
+            return cand
+    return None
+
+
+def lammps_env(threads: int = 1) -> dict[str, str]:
+    """Environment for the raw binary: the venv's lib folder on LD_LIBRARY_PATH, serial OpenMP."""
+    env = dict(os.environ)
+    libdir = str(Path(sys.prefix) / "lib")
+    env["LD_LIBRARY_PATH"] = libdir + (":" + env["LD_LIBRARY_PATH"] if env.get("LD_LIBRARY_PATH") else "")
+    env["OMP_NUM_THREADS"] = str(threads)
+    return env
+
+
+# ------------------------------------------------------------------------------ data file
+def _f(x: float) -> str:
+    """Shortest round-trip text of a float (``repr``), so read-back is exact."""
+    return repr(float(x))
+
+
+def write_data(path: str | os.PathLike, pos: np.ndarray, radius: np.ndarray, density: float,
+               box: tuple[float, float, float, float], vel: np.ndarray | None = None,
+               omega: np.ndarray | None = None) -> Path:
+    """Write grains as a LAMMPS ``atom_style sphere`` data file (2d: z = 0).
+
+    Args:
+        path: output file.
+        pos: (n, 2) centres in dem's (x, z), m; written as LAMMPS (x, y).
+        radius: (n,) radii, m (written as diameters).
+        density: grain material density, kg/m^3 (LAMMPS: ``m = 4/3 pi r^3 rho``).
+        box: (xlo, xhi, ylo, yhi) of the simulation box, m; it must contain every grain.
+        vel: optional (n, 2) velocities, m/s.
+        omega: optional (n,) rotation rates about the normal axis, rad/s (LAMMPS omega_z).
+
+    Returns:
+        The path written.
+    """
+    pos = np.asarray(pos, dtype=float)
+    radius = np.asarray(radius, dtype=float)
+    n = len(pos)
+    if pos.shape != (n, 2) or radius.shape != (n,):
+        raise ValueError(f"pos must be (n, 2) and radius (n,), got {pos.shape}, {radius.shape}")
+    if not density > 0:
+        raise ValueError(f"density = {density} must be > 0")
+    xlo, xhi, ylo, yhi = box
+    if (pos[:, 0].min(initial=xlo) < xlo or pos[:, 0].max(initial=xhi) > xhi
+            or pos[:, 1].min(initial=ylo) < ylo or pos[:, 1].max(initial=yhi) > yhi):
+        raise ValueError(f"box {box} does not contain every grain")
+    lines = ["LAMMPS data file written by dem.lammps (quasi-2D bed; dem x-z = LAMMPS x-y)", "",
+             f"{n} atoms", "1 atom types", "",
+             f"{_f(xlo)} {_f(xhi)} xlo xhi", f"{_f(ylo)} {_f(yhi)} ylo yhi", "-0.5 0.5 zlo zhi", "",
+             "Atoms # sphere", ""]
+    lines += [f"{k + 1} {GRAIN_TYPE} {_f(2.0 * radius[k])} {_f(density)} {_f(pos[k, 0])} {_f(pos[k, 1])} 0.0"
+              for k in range(n)]
+    if vel is not None or omega is not None:
+        v = np.zeros((n, 2)) if vel is None else np.asarray(vel, dtype=float)
+        w = np.zeros(n) if omega is None else np.asarray(omega, dtype=float)
+        lines += ["", "Velocities", ""]
+        lines += [f"{k + 1} {_f(v[k, 0])} {_f(v[k, 1])} 0.0 0.0 0.0 {_f(w[k])}" for k in range(n)]
+    path = Path(path)
+    path.write_text("\n".join(lines) + "\n")
+    return path
+
+
+def read_data(path: str | os.PathLike) -> dict[str, np.ndarray]:
+    """Read back a data file written by :func:`write_data`.
+
+    Returns:
+        dict with ``id``, ``type``, ``radius`` (m), ``density`` (kg/m^3), ``pos`` ((n, 2), m),
+        ``mass`` (kg, as LAMMPS computes it) and ``box`` (xlo, xhi, ylo, yhi).
+    """
+    text = Path(path).read_text().splitlines()
+    box = {}
+    for line in text:
+        m = re.match(r"\s*(\S+)\s+(\S+)\s+([xy])lo\s+[xy]hi", line)
+        if m:
+            box[m.group(3)] = (float(m.group(1)), float(m.group(2)))
+    start = next(k for k, line in enumerate(text) if line.startswith("Atoms"))
+    rows = []
+    for line in text[start + 1:]:
+        if not line.strip():
+            if rows:
+                break
+            continue
+        rows.append([float(v) for v in line.split()])
+    a = np.array(rows)
+    r = 0.5 * a[:, 2]
+    return {"id": a[:, 0].astype(int), "type": a[:, 1].astype(int), "radius": r,
+            "density": a[:, 3], "pos": a[:, 4:6], "mass": 4.0 / 3.0 * math.pi * r**3 * a[:, 3],
+            "box": (*box["x"], *box["y"])}
+
+
+# ------------------------------------------------------------------------------ input script
+@dataclass(frozen=True)
+class LammpsRun:
+    """What a LAMMPS benchmark run does.
+
+    Attributes:
+        n_steps: shaken steps to run (timed by LAMMPS's "Loop time").
+        thermo_every: thermo output interval, steps (kinetic-energy samples).
+        amplitude: wiggle amplitude A, m (wall x = A (1 - cos 2 pi f t)).
+        frequency: f, Hz.
+        box_width: distance between the side walls, m.
+        gravity: g, m/s^2 (along -y).
+    """
+
+    n_steps: int
+    thermo_every: int
+    amplitude: float
+    frequency: float
+    box_width: float
+    gravity: float = G_EARTH
+
+    def __post_init__(self) -> None:
+        if self.n_steps < 1 or self.thermo_every < 1:
+            raise ValueError(f"n_steps = {self.n_steps} and thermo_every = {self.thermo_every} "
+                             "must be >= 1")
+        if not (self.amplitude >= 0 and self.frequency > 0 and self.box_width > 0):
+            raise ValueError("amplitude must be >= 0, frequency and box_width > 0")
+
+
+WALL_MODELS = ("granular", "classic")
+"""``granular``: ``fix wall/gran granular hooke ... tangential linear_history ... damping
+mass_velocity limit_damping`` (the same law as dem, used for physics and timing);
+``classic``: ``fix wall/gran hooke/history`` (timing only: in LAMMPS 2025.7.22 a wiggled
+classic wall does not drag grains tangentially, see the module docstring)."""
+
+
+def input_script(data_file: str, contact: ContactParams, solver: SolverParams, run: LammpsRun,
+                 walls: str = "granular") -> str:
+    """The LAMMPS input script for the shaken bed (see the module docstring for the mapping).
+
+    Args:
+        data_file: data file name, relative to the run folder.
+        contact: contact law (grain-grain and walls).
+        solver: dt, skin, gravity.
+        run: steps, thermo interval, wiggle.
+        walls: one of :data:`WALL_MODELS`.
+    """
+    if walls not in WALL_MODELS:
+        raise ValueError(f"walls = {walls!r}; allowed: {', '.join(WALL_MODELS)}")
+    c = contact
+    if solver.gravity[0] != 0.0:
+        raise ValueError("the LAMMPS export supports vertical gravity only")
+    g = -solver.gravity[1]
+    pair = " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu))) + " 1"
+    wall = (f"granular hooke {_f(c.kn)} {_f(c.gamma_n)} tangential linear_history {_f(c.kt)} "
+            f"{_f(c.gamma_t / c.gamma_n if c.gamma_n > 0 else 0.0)} {_f(c.mu_wall)} "
+            "damping mass_velocity limit_damping")
+    if walls == "classic":
+        wall = ("hooke/history " + " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu_wall)))
+                + " 1 limit_damping")
+    wiggle = f"wiggle x {_f(run.amplitude)} {_f(1.0 / run.frequency)}"
+    return "\n".join([
+        "# shaken quasi-2D granular bed, written by dem.lammps",
+        "units si",
+        "dimension 2",
+        "atom_style sphere",
+        "boundary f f p",
+        "comm_modify vel yes",
+        f"read_data {data_file}",
+        "variable total_mass equal mass(all)",
+        'print "DEM_TOTAL_MASS ${total_mass}"',
+        "group grains type 1",
+        f"neighbor {_f(solver.skin)} bin",
+        "neigh_modify delay 0 every 1 check yes",
+        f"pair_style gran/hooke/history {pair} limit_damping",
+        "pair_coeff * *",
+        f"timestep {_f(solver.dt)}",
+        f"fix grav grains gravity {_f(g)} vector 0 -1 0",
+        "fix integrate grains nve/sphere",
+        f"fix sides grains wall/gran {wall} xplane 0.0 {_f(run.box_width)} {wiggle}",
+        f"fix floor grains wall/gran {wall} yplane 0.0 NULL {wiggle}",
+        "fix plane grains enforce2d",
+        "compute ke grains ke",
+        "compute rke grains erotate/sphere",
+        "thermo_style custom step c_ke c_rke",
+        "thermo_modify norm no flush yes format float %.12g",
+        f"thermo {run.thermo_every}",
+        f"run {run.n_steps}",
+        "",
+    ])
+
+
+# ------------------------------------------------------------------------------ running
+@dataclass
+class LammpsResult:
+    """Parsed output of one LAMMPS run.
+
+    Attributes:
+        loop_time: wall seconds of the run loop (LAMMPS "Loop time"), s.
+        n_steps: steps run.
+        n_atoms: atoms.
+        thermo: (k, 3) rows of (step, translational KE J, rotational KE J).
+        breakdown: seconds per section of the "MPI task timing breakdown" (Pair, Neigh, ...).
+        neighbor_builds: number of neighbour list builds ("Neighbor list builds").
+        total_mass: ``mass(all)`` as LAMMPS computed it, kg.
+        log: the full log text.
+    """
+
+    loop_time: float
+    n_steps: int
+    n_atoms: int
+    thermo: np.ndarray
+    breakdown: dict[str, float] = field(default_factory=dict)
+    neighbor_builds: int = -1
+    total_mass: float = math.nan
+    log: str = ""
+
+    @property
+    def grain_steps_per_s(self) -> float:
+        """``n_atoms * n_steps / loop_time``."""
+        return self.n_atoms * self.n_steps / self.loop_time
+
+
+def parse_log(text: str) -> LammpsResult:
+    """Parse a LAMMPS log: loop time, thermo table, timing breakdown, neighbour builds."""
+    m = re.search(r"Loop time of (\S+) on (\d+) procs for (\d+) steps with (\d+) atoms", text)
+    if m is None:
+        raise RuntimeError("no 'Loop time' line in the LAMMPS log (run failed?):\n" + text[-2000:])
+    loop_time, n_steps, n_atoms = float(m.group(1)), int(m.group(3)), int(m.group(4))
+    rows = []
+    lines = text.splitlines()
+    for k, line in enumerate(lines):
+        if line.split()[:3] == ["Step", "c_ke", "c_rke"]:
+            for row in lines[k + 1:]:
+                parts = row.split()
+                if len(parts) != 3 or not re.match(r"^\d+$", parts[0]):
+                    break
+                rows.append([float(v) for v in parts])
+    breakdown = {}
+    for name in ("Pair", "Neigh", "Comm", "Output", "Modify", "Other"):
+        b = re.search(rf"^{name}\s+\|\s+(\S+)\s+\|", text, re.M)
+        if b:
+            breakdown[name] = float(b.group(1))
+    nb = re.search(r"Neighbor list builds = (\d+)", text)
+    tm = re.search(r"^DEM_TOTAL_MASS (\S+)", text, re.M)
+    return LammpsResult(loop_time, n_steps, n_atoms, np.array(rows).reshape(-1, 3), breakdown,
+                        int(nb.group(1)) if nb else -1, float(tm.group(1)) if tm else math.nan, text)
+
+
+def run(workdir: str | os.PathLike, script: str, timeout: float = 3600.0) -> LammpsResult:
+    """Write ``in.bench`` into ``workdir``, run LAMMPS serially there and parse its log.
+
+    Raises:
+        FileNotFoundError: LAMMPS is not installed (``pip install 'shake-env[bench]'``).
+        RuntimeError: LAMMPS failed (the end of its log is in the message).
+    """
+    exe = lammps_binary()
+    if exe is None:
+        raise FileNotFoundError("LAMMPS not found: install the optional extra with "
+                                "pip install 'lammps[mpi]' (or 'shake-env[bench]')")
+    workdir = Path(workdir)
+    workdir.mkdir(parents=True, exist_ok=True)
+    (workdir / "in.bench").write_text(script)
+    proc = subprocess.run([str(exe), "-in", "in.bench", "-log", "log.lammps", "-screen", "none",
+                           "-nocite"], cwd=workdir, env=lammps_env(1), capture_output=True, text=True,
+                          timeout=timeout, check=False)
+    log_path = workdir / "log.lammps"
+    text = log_path.read_text() if log_path.exists() else ""
+    if proc.returncode != 0:
+        raise RuntimeError(f"LAMMPS exited with {proc.returncode}:\n{(text + proc.stderr)[-3000:]}")
+    return parse_log(text)
