@@ -134,3 +134,75 @@ def test_tangential_force_kernel(xi_old, vt):
         assert -(kt * xi + m_eff * gt * vt) == pytest.approx(ft, rel=1e-12)
     else:
         assert ft == pytest.approx(trial, rel=1e-15)
+
+
+def test_one_step_equals_naive_velocity_verlet(tiny_bed):
+    """One engine step of a bed with a body on it, mid-shaking, equals a plain-Python
+    kick-drift-kick step built on tests/naive.py's forces and rigid-body sums.
+    """
+    sim, _ = tiny_bed
+    body = dem.rectangle_body(9, 6)
+    dem.place_body(sim, body, 0.05, 2e-3, gap=0.0)
+    for _ in range(100):  # let it land
+        sim.advance(100)
+        if sim.bforce[0, 1] > 0.0:
+            break
+    assert sim.bforce[0, 1] > 0.0  # the body is in contact
+    sim.set_wall_motion(dem.Sinusoid(2e-4, 20.0, 0.0))  # abrupt start: walls moving now
+    sim.advance(20)
+    c, s = sim.contact, sim.solver
+    dt, h = s.dt, 0.5 * s.dt
+    g = np.array(s.gravity)
+    ng, n = sim.n_grains, sim.n_particles
+    params = {"kn": c.kn, "kt": c.kt, "gamma_n": c.gamma_n, "gamma_t": c.gamma_t, "mu": c.mu,
+              "mu_wall": c.mu_wall, "box_w": sim.bed.box_width}
+    ii = np.repeat(np.arange(n), np.diff(sim.nl_start))
+    m = int(sim.nl_start[-1])
+    hist = {(int(i), int(j)): float(x) for i, j, x in zip(ii, sim.nl_j[:m], sim.nl_hist[:m], strict=True)}
+    pos, vel, omega = sim.pos.copy(), sim.vel.copy(), sim.omega.copy()
+    f0, t0 = sim.force.copy(), sim.torque.copy()
+    X, V, th, W = sim.bpos[0].copy(), sim.bvel[0].copy(), sim.bang[0], sim.bomg[0]
+    M, inertia = sim.bmass[0], sim.binertia[0]
+    offs = sim.offs[ng:].copy()
+
+    def body_load(force, torque, p):
+        r = p[ng:] - p_body
+        return force[ng:].sum(axis=0), float(np.sum(r[:, 0] * force[ng:, 1] - r[:, 1] * force[ng:, 0])
+                                              + torque[ng:].sum())
+
+    # first half kick and drift
+    gm = sim.mass[:ng, None]
+    vel[:ng] += h * (f0[:ng] / gm + g)
+    omega[:ng] += h * t0[:ng] / sim.inertia[:ng]
+    pos[:ng] += dt * vel[:ng]
+    p_body = X
+    fb, tb = body_load(f0, t0, sim.pos)
+    V = V + h * (fb / M + g)
+    W = W + h * tb / inertia
+    X = X + dt * V
+    th = th + dt * W
+    rot = np.array([[np.cos(th), -np.sin(th)], [np.sin(th), np.cos(th)]])
+    r = offs @ rot.T
+    pos[ng:] = X + r
+    vel[ng:] = V + W * np.column_stack([-r[:, 1], r[:, 0]])
+    omega[ng:] = W
+    # forces at the new positions, walls at the new step's position, history advanced by dt
+    xw, vw = sim.wall_state(sim.step + 1)
+    f1, t1, *_ = all_forces(params, pos, vel, omega, sim.radius, sim.cmass, sim.body, hist,
+                            sim.whist.copy(), xw, vw, dt)
+    vel[:ng] += h * (f1[:ng] / gm + g)
+    omega[:ng] += h * t1[:ng] / sim.inertia[:ng]
+    p_body = X
+    fb, tb = body_load(f1, t1, pos)
+    V = V + h * (fb / M + g)
+    W = W + h * tb / inertia
+
+    sim.advance(1)
+    vscale = np.abs(sim.vel[:ng]).max()
+    assert np.abs(sim.pos - pos).max() < 1e-15
+    assert np.abs(sim.vel[:ng] - vel[:ng]).max() < 1e-11 * vscale
+    assert np.abs(sim.omega[:ng] - omega[:ng]).max() < 1e-11 * np.abs(omega[:ng]).max()
+    assert np.abs(sim.force - f1).max() < 1e-11 * np.abs(f1).max()
+    assert np.abs(sim.bvel[0] - V).max() < 1e-12 * np.abs(V).max() + 1e-15
+    assert sim.bomg[0] == pytest.approx(W, rel=1e-9, abs=1e-12)
+    assert sim.bang[0] == pytest.approx(th, rel=1e-12, abs=1e-18)
