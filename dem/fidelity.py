@@ -70,20 +70,31 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--gamma", type=float, default=1.5, help="Gamma = A (2 pi f)^2 / g")
     ap.add_argument("--duration", type=float, default=None, help="shaking time, s (preset's)")
     ap.add_argument("--kn", type=float, nargs="+", default=[1.2e4, 1.2e5], help="N/m")
-    ap.add_argument("--seed", type=int, default=0)
+    ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="bed seeds")
     args = ap.parse_args(argv)
     base = get_preset(args.preset)
     kns = sorted(args.kn)
     duration = base.shake.duration if args.duration is None else args.duration
-    bed = prepare_bed(with_stiffness(base, kns[0]), args.seed)
-    print(f"preset {base.name}, Gamma = {args.gamma}, {duration} s, seed {args.seed}")
-    print(f"{'kn N/m':>9} {'dt s':>9} {'ovr release':>11} {'ovr shake':>9} {'p99 shake':>9} "
-          f"{'h mm':>7} {'theta deg':>9} {'wall s':>7}")
-    for kn in kns:
-        r = run_one(with_stiffness(base, kn), bed, args.gamma, duration)
-        print(f"{r['kn']:9.3g} {r['dt']:9.2e} {r['overlap_release']:11.4f} "
-              f"{r['overlap_shake_max']:9.4f} {r['overlap_shake_p99']:9.4f} {r['h_mm']:7.2f} "
-              f"{r['theta_deg']:9.2f} {r['wall_s']:7.1f}", flush=True)
+    print(f"preset {base.name}, Gamma = {args.gamma}, {duration} s, seeds {args.seeds}")
+    print(f"{'seed':>4} {'kn N/m':>9} {'dt s':>9} {'ovr release':>11} {'ovr shake':>9} "
+          f"{'p99 shake':>9} {'h mm':>7} {'theta deg':>9} {'wall s':>7}")
+    rows = []
+    for seed in args.seeds:
+        bed = prepare_bed(with_stiffness(base, kns[0]), seed)
+        for kn in kns:
+            r = run_one(with_stiffness(base, kn), bed, args.gamma, duration)
+            rows.append(r)
+            print(f"{seed:4d} {r['kn']:9.3g} {r['dt']:9.2e} {r['overlap_release']:11.4f} "
+                  f"{r['overlap_shake_max']:9.4f} {r['overlap_shake_p99']:9.4f} {r['h_mm']:7.2f} "
+                  f"{r['theta_deg']:9.2f} {r['wall_s']:7.1f}", flush=True)
+    if len(args.seeds) > 1:
+        print("mean +- std over seeds:")
+        for kn in kns:
+            sel = [r for r in rows if r["kn"] == kn]
+            h = np.array([r["h_mm"] for r in sel])
+            th = np.abs([r["theta_deg"] for r in sel])
+            print(f"  kn = {kn:9.3g}: h = {h.mean():6.2f} +- {h.std():5.2f} mm, "
+                  f"|theta| = {th.mean():6.2f} +- {th.std():5.2f} deg")
     return 0
 
 

@@ -86,9 +86,15 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
     the same body are skipped.
 
     Args:
-        pos, radius, body: particle arrays (N,2), (N,), (N,).
+        pos: (N, 2) positions, m.
+        radius: (N,) radii, m.
+        body: (N,) body index, -1 for grains.
         skin: Verlet skin, m.
-        old_start, old_j, old_hist, old_fn, old_ft: the previous list (history source).
+        old_start: (N_old+1,) CSR offsets of the previous list (history source).
+        old_j: partners of the previous list.
+        old_hist: tangential histories of the previous list, m.
+        old_fn: normal forces of the previous list, N.
+        old_ft: tangential forces of the previous list, N.
         new_start: (N+1,) int32, filled in place.
         capacity: initial capacity of the new list.
 

@@ -285,8 +285,10 @@ def density_profile(sim: Simulation, nx: int = 10, nz: int = 20,
 
 def bed_region(sim: Simulation, wall_margin: float = 0.1, top_margin: float = 3.0
                ) -> tuple[float, float, float, float]:
-    """An interior region of the bed: away from the walls (fraction ``wall_margin`` of the
-    width each side) and ``top_margin`` mean diameters below the surface, from the floor.
+    """An interior region of the bed, (x0, x1, z0, z1) in m.
+
+    Away from the walls by ``wall_margin`` of the width on each side, and from the floor up
+    to ``top_margin`` mean diameters below the surface.
     """
     ng = sim.n_grains
     xw, _ = sim.wall_state()
@@ -327,3 +329,18 @@ def bed_height(sim: Simulation) -> float:
     """Bed surface height: 99th percentile of grain tops, m."""
     ng = sim.n_grains
     return float(np.percentile(sim.pos[:ng, 1] + sim.radius[:ng], 99.0))
+
+
+def bed_summary(sim: Simulation) -> dict[str, float]:
+    """What a settled bed is, as a dict.
+
+    Grain count, height (m), effective density (kg/m^3), packing fraction, mean coordination
+    number (grain-grain contacts), largest overlap ratio, kinetic energy (J).
+    """
+    c = contacts(sim)
+    ng = sim.n_grains
+    grain_contacts = np.count_nonzero((c.i < ng) & (c.j >= 0) & (c.j < ng))
+    return {"n_grains": ng, "height_m": bed_height(sim),
+            "effective_density": effective_density(sim), "packing_fraction": packing_fraction(sim),
+            "coordination": 2.0 * grain_contacts / ng, "max_overlap_ratio": max_overlap_ratio(sim),
+            "kinetic_energy_J": sim.kinetic_energy()}

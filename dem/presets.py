@@ -45,10 +45,12 @@ FAST = make_preset(
     ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
     description="Default for design search: kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
                 "8.5e-7 s), 1000 grains in a 12 cm box (bed ~5 cm deep), 1 s (5 periods).",
-    trades="kn 1000x softer (largest overlap measured below 1% of r_min while shaking at "
-           "Gamma = 1.5, see README); box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; "
-           "5 periods instead of 40, so h and theta are early-time values",
-    max_overlap_ratio=0.1, settle_max_time=5.0, body_settle_max_time=2.0)
+    trades="kn 1000x softer: overlaps are ~0.5% of r_min typically but reach 2% (99th "
+           "percentile) and ~9% (largest, at intruder and wall impacts) while shaking at "
+           "Gamma = 1.5 (python -m dem.fidelity; 1% everywhere needs kn ~ 1e6, 10x the cost); "
+           "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
+           "h and theta are early-time values. The overlap guard is 20% of r_min",
+    max_overlap_ratio=0.2, settle_max_time=5.0, body_settle_max_time=2.0)
 
 TINY = make_preset(
     "tiny", 4.0e3, BedParams(300, 1.0e-3, 1.5e-3, 1050.0, 0.10, 0.05),
