@@ -55,7 +55,6 @@ from __future__ import annotations
 
 import math
 import uuid
-from collections.abc import Sequence
 from pathlib import Path
 from typing import Any
 
@@ -167,7 +166,7 @@ def _segment_order(sim: dem.Simulation, b: int = 0) -> tuple[list[str], np.ndarr
     return names, index, splits
 
 
-def build_blueprint(segment_names: Sequence[str] = ()) -> Any:
+def build_blueprint() -> Any:
     """The default layout: the bed on the left, fields below it, time series on the right."""
     import rerun.blueprint as rrb
 
@@ -254,6 +253,7 @@ class RerunRecorder:
         self._finished = False
         self._last_time: float | None = None
         self._phase: str | None = None
+        self._open_sink(build_blueprint())
 
     # ------------------------------------------------------------------ sinks
     def _open_sink(self, blueprint) -> None:
@@ -279,8 +279,6 @@ class RerunRecorder:
         if self.kind != "memory":
             raise RuntimeError(f"rrd_bytes() needs the in-memory target, this recorder writes "
                                f"to {self.target!r}")
-        if self._memory is None:
-            raise RuntimeError("nothing recorded yet: call start() first")
         self._rec.flush()
         return self._memory.drain_as_bytes()
 
@@ -304,7 +302,6 @@ class RerunRecorder:
         ng = sim.n_grains
         rec0 = sim.bodies[0]
         self._seg_names, self._seg_index, self._seg_splits = _segment_order(sim)
-        self._open_sink(build_blueprint(self._seg_names))
 
         d_mean = 2.0 * float(np.mean(sim.radius[:ng]))
         height = ob.bed_height(sim)
@@ -549,8 +546,10 @@ def measure_overhead(preset: str | dem.Preset = "tiny", seed: int = 0, frame_rat
     logging cost.
 
     Returns:
-        ``{"plain_s", "recorded_s", "overhead", "frames", "ms_per_frame", "rrd_mb"}``
-        (``overhead`` = recorded / plain - 1).
+        ``{"plain_s", "recorded_s", "overhead", "frame_s", "frame_overhead", "frames",
+        "ms_per_frame", "rrd_mb"}``: ``overhead`` = recorded / plain - 1 (noisy on a busy
+        machine); ``frame_s`` the time spent inside ``frame()`` and ``frame_overhead`` =
+        frame_s / (recorded_s - frame_s), the contention-robust figure.
     """
     import tempfile
     import time
@@ -573,22 +572,30 @@ def measure_overhead(preset: str | dem.Preset = "tiny", seed: int = 0, frame_rat
                 recorder.start(s, {"preset": p, "seed": seed, "phase": "release"})
             s.set_wall_motion(dem.Sinusoid.from_shake(p.shake))
             ob.mark_shake_start(s)
-            cb = (lambda _s: None) if recorder is None else (lambda _s: recorder.frame(_s, "shake"))
+            in_frames = [0.0]
+
+            def cb(_s):
+                if recorder is not None:
+                    t = time.perf_counter()
+                    recorder.frame(_s, "shake")
+                    in_frames[0] += time.perf_counter() - t
+
             t0 = time.perf_counter()
             s.advance(duration=duration, callback=cb, every=every)
             if recorder is not None:
                 recorder.finish(None)
-            return time.perf_counter() - t0
+            return time.perf_counter() - t0, in_frames[0]
 
-        plain, recorded, frames, size = math.inf, math.inf, 0, 0
+        plain, recorded, in_frames, frames, size = math.inf, math.inf, math.inf, 0, 0
         for _ in range(repeats):
-            plain = min(plain, run(None))
+            plain = min(plain, run(None)[0])
             r = RerunRecorder(None, frame_rate=frame_rate, color_by=color_by)
-            recorded = min(recorded, run(r))
+            total, inside = run(r)
+            recorded, in_frames = min(recorded, total), min(in_frames, inside)
             frames, size = r.n_frames, len(r.rrd_bytes())
     return {"plain_s": plain, "recorded_s": recorded, "overhead": recorded / plain - 1.0,
-            "frames": frames, "ms_per_frame": 1e3 * (recorded - plain) / max(frames, 1),
-            "rrd_mb": size / 1e6}
+            "frame_s": in_frames, "frame_overhead": in_frames / max(recorded - in_frames, 1e-12),
+            "frames": frames, "ms_per_frame": 1e3 * in_frames / max(frames, 1), "rrd_mb": size / 1e6}
 
 
 class StateRecorder:
