@@ -58,9 +58,8 @@ TINY = make_preset(
     description="Tests and smoke runs: kn = 4e3 N/m (dt = 1.5e-6 s), 300 grains in a 10 cm "
                 "box (bed ~2 cm deep), 0.2 s of shaking (one period, half of it ramp).",
     trades="kn 3000x softer (overlaps of a few % of r_min), a bed shallower than the "
-           "intruder is tall, one period, settling threshold 1e-6 J: for code paths, not for "
-           "physics",
-    max_overlap_ratio=0.2, ke_threshold=1e-6, settle_max_time=5.0, body_settle_max_time=1.0)
+           "intruder is tall, one period: for code paths, not for physics",
+    max_overlap_ratio=0.2, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=1.0)
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY)}
 

@@ -58,8 +58,6 @@ def test_overlaps_small_at_rest(tiny_bed):
     assert sim.kinetic_energy() < preset.ke_threshold
 
 
-@pytest.mark.xfail(strict=True, reason="tiny's ke_threshold 1e-6 J stops settling while the bed "
-                   "still bounces (floor carries 80 % of the weight); 1e-7 J fixes it")
 def test_prepared_bed_carries_its_weight(tiny_bed):
     sim, _ = tiny_bed
     assert weight_on_floor(sim) == pytest.approx(1.0, abs=0.1)
