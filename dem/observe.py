@@ -165,9 +165,12 @@ def _check_body(sim: Simulation, b: int) -> None:
 
 
 # -------------------------------------------------------------------------------- fields
-def grain_stress(sim: Simulation) -> np.ndarray:
-    """Per-grain stress tensors, (n_grains, 2, 2), Pa (tension positive)."""
-    c = contacts(sim)
+def grain_stress(sim: Simulation, c: Contacts | None = None) -> np.ndarray:
+    """Per-grain stress tensors, (n_grains, 2, 2), Pa (tension positive).
+
+    ``c`` may pass contacts already computed by :func:`contacts` for the current state.
+    """
+    c = contacts(sim) if c is None else c
     ng = sim.n_grains
     f = c.force_on_i
     out = np.zeros((ng, 2, 2))
@@ -189,9 +192,9 @@ def _accumulate(out, idx, branch, force, n):
             out[:, a, b] += np.bincount(idx, weights=branch[:, a] * force[:, b], minlength=n)
 
 
-def pressure(sim: Simulation) -> np.ndarray:
-    """Per-grain pressure ``p_i = -tr(sigma_i)/2``, Pa."""
-    s = grain_stress(sim)
+def pressure(sim: Simulation, c: Contacts | None = None) -> np.ndarray:
+    """Per-grain pressure ``p_i = -tr(sigma_i)/2``, Pa (``c``: optional precomputed contacts)."""
+    s = grain_stress(sim, c)
     return -0.5 * (s[:, 0, 0] + s[:, 1, 1])
 
 
@@ -229,7 +232,8 @@ def _default_extent(sim):
 
 
 def pressure_field(sim: Simulation, nx: int = 30, nz: int = 10,
-                   extent: tuple[float, float, float, float] | None = None) -> Grid:
+                   extent: tuple[float, float, float, float] | None = None,
+                   c: Contacts | None = None) -> Grid:
     """Coarse-grained pressure ``p = -tr(sigma_cell)/2`` on an ``nz x nx`` grid, Pa.
 
     ``extent = (x0, x1, z0, z1)`` defaults to the box (walls at their current position) up
@@ -248,10 +252,11 @@ def pressure_field(sim: Simulation, nx: int = 30, nz: int = 10,
 
 
 def stress_field(sim: Simulation, nx: int = 30, nz: int = 10,
-                 extent: tuple[float, float, float, float] | None = None) -> np.ndarray:
+                 extent: tuple[float, float, float, float] | None = None,
+                 c: Contacts | None = None) -> np.ndarray:
     """Coarse-grained stress tensor per cell, (nz, nx, 2, 2), Pa (tension positive)."""
     x0, x1, z0, z1 = _default_extent(sim) if extent is None else extent
-    s = grain_stress(sim)
+    s = grain_stress(sim, c)
     ng = sim.n_grains
     vol = 4.0 / 3.0 * math.pi * sim.radius[:ng] ** 3
     ix, iz, ok = _grid_index(sim, nx, nz, x0, x1, z0, z1)

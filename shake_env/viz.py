@@ -426,7 +426,7 @@ class RerunRecorder:
         c = ob.contacts(sim) if (self.force_chains or need_stress) else None
         colors = None
         if self.color_by == "pressure":
-            colors = colormap(ob.pressure(sim), VIRIDIS, 0.0, self._p_ref)
+            colors = colormap(ob.pressure(sim, c), VIRIDIS, 0.0, self._p_ref)
         elif self.color_by == "speed":
             v = np.sqrt(np.einsum("ij,ij->i", sim.vel[:ng], sim.vel[:ng]))
             colors = colormap(v, VIRIDIS, 0.0, self._v_ref)
@@ -471,7 +471,7 @@ class RerunRecorder:
             xw, _ = sim.wall_state()
             extent = (xw, xw + w, 0.0, self._field_top)
             nz, nx = self._field_shape
-            p = ob.pressure_field(sim, nx=nx, nz=nz, extent=extent).values[::-1]
+            p = ob.pressure_field(sim, nx=nx, nz=nz, extent=extent, c=c).values[::-1]
             log("/fields/pressure", rr.Image(colormap(p, VIRIDIS, 0.0, self._p_ref)))
             log("/fields/pressure_values", rr.Tensor(p.astype(np.float32), dim_names=["z", "x"]))
             nz, nx = self._density_shape
