@@ -27,7 +27,7 @@ def build_parser() -> argparse.ArgumentParser:
         description="Foundation design under earthquake shaking on a quasi-2D DEM granular bed. "
                     "Units: lengths in mm on the command line, time in s, accelerations in g.")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
-    for name, module in COMMANDS.items():
+    for module in COMMANDS.values():
         try:
             mod = importlib.import_module(module)
         except ModuleNotFoundError as exc:
