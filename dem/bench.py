@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from . import observe as ob
+from ._jit import njit
 from .body import rectangle_body
 from .motion import Sinusoid, WallMotion
 from .params import BedParams, Preset, ShakeParams, params_hash
@@ -74,8 +75,10 @@ def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: fl
 
 # ------------------------------------------------------------------------------ bed cache
 def _cache_path(cache: Path, preset: Preset, seed: int, what: str) -> Path:
+    """Cache file of a prepared state: keyed by the physics hash and the settling rule."""
     h = params_hash(preset.contact, preset.bed, preset.solver)
-    return Path(cache) / f"{what}_{h}_seed{seed}.npz"
+    rule = f"{preset.ke_threshold:g}-{preset.settle_check_interval:g}"
+    return Path(cache) / f"{what}_{h}_ke{rule}_seed{seed}.npz"
 
 
 def _log(msg: str) -> None:
@@ -300,7 +303,7 @@ def evaluate_design(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE, 
     t1 = time.perf_counter()
     sim.set_wall_motion(Sinusoid.from_shake(shake))
     ob.mark_shake_start(sim)
-    sim.max_overlap_seen = 0.0
+    sim.reset_max_overlap()
     sim.advance(duration=shake.duration)
     wall = time.perf_counter() - t0
     return Evaluation(preset.name, wall, t1 - t0, sim.step - step0, ob.depth(sim), ob.tilt(sim),
@@ -340,39 +343,46 @@ class Profile:
     """Where a step's time goes, measured on one state.
 
     Attributes:
-        step: wall per full step (``run_steps``, averaged over the advance), s.
+        step: wall per full step (``run_steps`` through ``advance``), s.
         forces: wall per ``compute_forces`` call on the same state, s.
         rebuild: wall per ``build_neighbors`` call on the same state, s.
+        integrate: wall per step of a replica of ``run_steps``' kicks, drift, skin test and
+            body updates (dt = 0, so the state does not move), s.
         rebuilds_per_step: neighbour rebuilds per step during the advance.
         pairs_per_particle: Verlet-list pairs per particle.
         contacts_per_particle: touching pairs per particle.
         n_particles: grains + body surface particles.
+        mean_step: average wall per step over the whole advance (rebuilds and contention
+            included), s.
     """
 
     step: float
     forces: float
     rebuild: float
+    integrate: float
     rebuilds_per_step: float
     pairs_per_particle: float
     contacts_per_particle: float
     n_particles: int
+    mean_step: float = math.nan
 
     @property
-    def integrate_other(self) -> float:
-        """Step time not in forces or amortised rebuilds (integration, wall checks, bodies), s."""
-        return self.step - self.forces - self.rebuild * self.rebuilds_per_step
+    def unaccounted(self) -> float:
+        """Best step time (no rebuild) not in forces or integration, s (cache, branch effects)."""
+        return self.step - self.forces - self.integrate
 
     def lines(self) -> list[str]:
         """Human-readable summary."""
-        s = self.step
         reb = self.rebuild * self.rebuilds_per_step
+        s = self.step + reb
         return [
-            f"  per step {s * 1e6:8.1f} us = forces {self.forces * 1e6:.1f} us ({100 * self.forces / s:.0f}%)"
+            f"  best step {s * 1e6:.1f} us (mean over the run {self.mean_step * 1e6:.1f} us) ="
+            f" forces {self.forces * 1e6:.1f} us ({100 * self.forces / s:.0f}%)"
             f" + rebuilds {reb * 1e6:.1f} us ({100 * reb / s:.0f}%; {self.rebuild * 1e3:.2f} ms each,"
             + (f" every {1 / self.rebuilds_per_step:.0f} steps)" if self.rebuilds_per_step > 0
                else " none during the advance)")
-            + f" + integration/other {self.integrate_other * 1e6:.1f} us"
-            + f" ({100 * self.integrate_other / s:.0f}%)",
+            + f" + integration {self.integrate * 1e6:.1f} us ({100 * self.integrate / s:.0f}%)"
+            + f" + unaccounted {self.unaccounted * 1e6:.1f} us ({100 * self.unaccounted / s:.0f}%)",
             f"  {self.n_particles} particles, {self.pairs_per_particle:.2f} list pairs and "
             f"{self.contacts_per_particle:.2f} contacts per particle; force loop "
             f"{self.forces / self.n_particles * 1e9:.1f} ns/particle,"
@@ -412,98 +422,209 @@ def _profiling_loops():
                 m += bn(*args)[0].shape[0]
             return m
 
-        _LOOPS = (loop_forces, loop_build)
+        pm = kernels.place_members
+        bs = kernels.body_sums
+
+        @numba.njit
+        def loop_integrate(k, dt, gx, gz, skin, ng, pos, vel, omega, force, torque, inv_mass,
+                           inv_inertia, body, offs, bpos, bvel, bang, bomg, bforce, btorque,
+                           xref):  # pragma: no cover - jitted
+            # the two kicks, the drift, the skin test and the body updates of run_steps
+            n = pos.shape[0]
+            h = 0.5 * dt
+            lim = 0.25 * skin * skin
+            need = 0
+            for _ in range(k):
+                for i in range(ng):
+                    im = inv_mass[i]
+                    vx = vel[i, 0] + h * (force[i, 0] * im + gx)
+                    vz = vel[i, 1] + h * (force[i, 1] * im + gz)
+                    vel[i, 0] = vx
+                    vel[i, 1] = vz
+                    omega[i] += h * torque[i] * inv_inertia[i]
+                    x = pos[i, 0] + dt * vx
+                    z = pos[i, 1] + dt * vz
+                    pos[i, 0] = x
+                    pos[i, 1] = z
+                    dx = x - xref[i, 0]
+                    dz = z - xref[i, 1]
+                    if not (dx * dx + dz * dz < lim):
+                        need += 1
+                if bpos.shape[0] > 0:
+                    for b in range(bpos.shape[0]):
+                        bpos[b, 0] += dt * bvel[b, 0]
+                        bpos[b, 1] += dt * bvel[b, 1]
+                        bang[b] += dt * bomg[b]
+                    pm(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
+                    for i in range(ng, n):
+                        dx = pos[i, 0] - xref[i, 0]
+                        dz = pos[i, 1] - xref[i, 1]
+                        if not (dx * dx + dz * dz < lim):
+                            need += 1
+                for i in range(ng):
+                    im = inv_mass[i]
+                    vel[i, 0] += h * (force[i, 0] * im + gx)
+                    vel[i, 1] += h * (force[i, 1] * im + gz)
+                    omega[i] += h * torque[i] * inv_inertia[i]
+                if bpos.shape[0] > 0:
+                    bs(ng, pos, force, torque, body, bpos, bforce, btorque)
+            return need
+
+        _LOOPS = (loop_forces, loop_build, loop_integrate)
     return _LOOPS
 
 
-def profile_step(sim: Simulation, n_steps: int, repeats: int = 200) -> Profile:
-    """Time ``run_steps`` (via ``advance``) against ``compute_forces`` and ``build_neighbors``.
+def profile_step(sim: Simulation, n_steps: int, repeats: int = 600, batches: int = 30) -> Profile:
+    """Time ``run_steps`` (via ``advance``) against ``compute_forces``, ``build_neighbors``, integration.
 
-    Both kernels run ``repeats`` times inside a jitted loop on the state reached after the
-    advance. ``compute_forces`` gets ``dt_hist = 0`` and copies of every array it writes, and
-    ``build_neighbors`` writes into fresh arrays, so the state is unchanged.
+    Each kernel runs inside a jitted loop on the state reached after the advance:
+    ``compute_forces`` gets ``dt_hist = 0`` and copies of every array it writes,
+    ``build_neighbors`` writes into fresh arrays, the integration replica works on copies,
+    so the state is unchanged. Every figure is the best of ``batches`` short batches
+    (steps: 20 steps without a rebuild), which filters out the time slices other processes
+    take on a shared machine; ``mean_step`` is the plain average over ``n_steps``.
     """
+    from . import kernels  # noqa: F401 - compiled kernels are used through _profiling_loops
+
+    loop_forces, loop_build, loop_integrate = _profiling_loops()
+
+    def best(fn, k, *args):
+        fn(1, *args)  # compile
+        times = []
+        for _ in range(batches):
+            t0 = time.perf_counter()
+            fn(k, *args)
+            times.append((time.perf_counter() - t0) / k)
+        return min(times)
+
     r0 = sim.n_rebuilds
     t0 = time.perf_counter()
     sim.advance(n_steps)
-    step = (time.perf_counter() - t0) / n_steps
+    mean_step = (time.perf_counter() - t0) / n_steps
     rps = (sim.n_rebuilds - r0) / n_steps
+    # short batches of steps; the best one holds no rebuild (they come every ~200 steps)
+    steps = []
+    for _ in range(batches):
+        t0 = time.perf_counter()
+        sim.advance(20)
+        steps.append((time.perf_counter() - t0) / 20)
+    step = min(steps)
     c = sim.contact
     xw, vw = sim.wall_state()
-    args = (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
-            sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius, sim.cmass,
-            sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(),
-            sim.nl_fn.copy(), sim.nl_ft.copy())
-    loop_forces, loop_build = _profiling_loops()
-    loop_forces(1, *args)
-    t0 = time.perf_counter()
-    loop_forces(repeats, *args)
-    forces = (time.perf_counter() - t0) / repeats
+    fargs = (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
+             sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius, sim.cmass,
+             sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(),
+             sim.nl_fn.copy(), sim.nl_ft.copy())
+    forces = best(loop_forces, max(1, repeats // batches), *fargs)
     n = sim.n_particles
-    nb_repeats = max(5, repeats // 10)
     bargs = (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j, sim.nl_hist,
              sim.nl_fn, sim.nl_ft, np.zeros(n + 1, np.int32), len(sim.nl_j))
-    loop_build(1, *bargs)
-    t0 = time.perf_counter()
-    loop_build(nb_repeats, *bargs)
-    rebuild = (time.perf_counter() - t0) / nb_repeats
+    rebuild = best(loop_build, max(1, repeats // (10 * batches)), *bargs)
+    g = sim.solver.gravity
+    iargs = (0.0, g[0], g[1], sim.solver.skin, sim.n_grains, sim.pos.copy(), sim.vel.copy(),
+             sim.omega.copy(), sim.force, sim.torque, sim.inv_mass, sim.inv_inertia, sim.body, sim.offs,
+             sim.bpos.copy(), sim.bvel, sim.bang.copy(), sim.bomg, sim.bforce.copy(), sim.btorque.copy(),
+             sim.xref)
+    integrate = best(loop_integrate, max(1, repeats // batches), *iargs)
     n_pairs = int(sim.nl_start[n])
     n_contacts = len(ob.contacts(sim, walls=False))
-    return Profile(step, forces, rebuild, rps, n_pairs / n, n_contacts / n, n)
+    return Profile(step, forces, rebuild, integrate, rps, n_pairs / n, n_contacts / n, n, mean_step)
 
 
 # ------------------------------------------------------------------------------ scaling beds
-def lattice_bed(n_grains: int, seed: int = 0, depth: float = 0.08, gap: float = 5e-5,
-                r_min: float = 1.0e-3, r_max: float = 1.5e-3) -> tuple[BedParams, np.ndarray, np.ndarray]:
-    """A dense bed built at once: polydisperse grains on a jittered triangular lattice.
+def tiled_bed(settled: Simulation, n_grains: int) -> tuple[BedParams, np.ndarray, np.ndarray]:
+    """A dense bed of ``n_grains`` cut from side-by-side copies of a settled bed.
 
-    The lattice pitch is ``2 r_max + gap`` so no two grains overlap; rows are ``depth`` deep
-    in total and the box is as wide as ``n_grains`` needs. After a few thousand steps under
-    gravity it is a dense (area fraction ~0.6) bed: cheap to build at any N, which the
-    scaling benchmark needs (deposition and settling would take far longer than the timing).
+    Copies of ``settled``'s grains are laid next to each other along x (each shifted by
+    the box width) and the ``n_grains`` leftmost grains are kept; the box ends one largest
+    diameter past the last grain. This gives settled-density beds of the same depth at
+    any N, which the scaling benchmark needs (depositing and settling 64000 grains would
+    take far longer than the timing). The seams relax within a few hundred steps.
 
     Returns:
         (bed parameters, positions (n, 2), radii (n,)), m.
     """
-    pitch = 2.0 * r_max + gap
-    dz = pitch * math.sqrt(3.0) / 2.0
-    rows = max(1, round(depth / dz))
-    per_row = math.ceil(n_grains / rows)
-    width = (per_row + 0.5) * pitch + gap
-    rng = np.random.default_rng(seed)
-    k = np.arange(n_grains)
-    row, col = k // per_row, k % per_row
-    x = gap + r_max + col * pitch + 0.5 * pitch * (row % 2) + rng.uniform(-0.4, 0.4, n_grains) * gap
-    z = r_max + gap + row * dz
-    rad = rng.uniform(r_min, r_max, n_grains)
-    mean_area = math.pi * (r_min**2 + r_min * r_max + r_max**2) / 3.0
-    fill = max(float(z.max()) + r_max, n_grains * mean_area / (0.4 * width))
-    bed = BedParams(n_grains, r_min, r_max, 1050.0, width, fill)
-    return bed, np.column_stack([x, z]), rad
+    ng = settled.n_grains
+    w = settled.bed.box_width
+    copies = math.ceil(n_grains / ng)
+    pos = np.concatenate([settled.pos[:ng] + np.array([k * w, 0.0]) for k in range(copies)])
+    rad = np.tile(settled.radius[:ng], copies)
+    keep = np.argsort(pos[:, 0], kind="stable")[:n_grains]
+    pos, rad = pos[keep], rad[keep]
+    b = settled.bed
+    width = float((pos[:, 0] + rad).max()) + 2.0 * b.r_max
+    mean_area = math.pi * (b.r_min**2 + b.r_min * b.r_max + b.r_max**2) / 3.0
+    fill = max(b.fill_height, n_grains * mean_area / (0.4 * width))
+    return BedParams(n_grains, b.r_min, b.r_max, b.density, width, fill), pos, rad
 
 
-def scaling_point(n_grains: int, n_steps: int, kn: float = STANDARD_KN, settle_steps: int = 3000
-                  ) -> tuple[Throughput, int, Profile | None]:
-    """Throughput of a dense shaken lattice bed of ``n_grains`` (Gamma = 1, 5 Hz wiggle)."""
-    bed, pos, rad = lattice_bed(n_grains)
-    base = standard_preset(kn)
-    preset = make_preset("scaling", kn, bed, base.shake, "", "", max_overlap_ratio=0.2)
+def scaling_point(settled: Simulation, n_grains: int, n_steps: int, relax_steps: int = 2000
+                  ) -> tuple[Throughput, int, float]:
+    """Throughput of a dense shaken bed of ``n_grains`` (:func:`tiled_bed`, Gamma = 1 wiggle).
+
+    Returns:
+        (throughput, bytes of simulation arrays, list pairs per grain).
+    """
+    bed, pos, rad = tiled_bed(settled, n_grains)
+    base = standard_preset(settled.contact.kn)
+    preset = make_preset("scaling", settled.contact.kn, bed, base.shake, "", "", max_overlap_ratio=0.2)
     sim = Simulation(preset.contact, bed, preset.solver, pos, rad)
-    sim.advance(settle_steps)
+    sim.advance(relax_steps)
     sim.set_wall_motion(WiggleMotion(base.shake.amplitude, base.shake.frequency))
-    sim.advance(settle_steps)
+    sim.advance(relax_steps)
     tp = time_steps(sim, n_steps)
-    return tp, state_bytes(sim), None
+    return tp, state_bytes(sim), float(sim.nl_start[sim.n_particles]) / sim.n_particles
 
 
 # ------------------------------------------------------------------------------ peer (LAMMPS)
-def remove_overlaps(sim: Simulation, tol: float = 1e-10, max_iter: int = 2000) -> np.ndarray:
+@njit
+def _relax_pairs(pos, r, pi, pj, w, tol, max_sweeps):  # pragma: no cover - jitted
+    """Gauss-Seidel sweeps pushing overlapping pairs apart; returns (sweeps, worst overlap)."""
+    worst = 0.0
+    for sweep in range(max_sweeps):
+        worst = 0.0
+        for k in range(pi.shape[0]):
+            i = pi[k]
+            j = pj[k]
+            dx = pos[i, 0] - pos[j, 0]
+            dz = pos[i, 1] - pos[j, 1]
+            d = math.sqrt(dx * dx + dz * dz)
+            delta = r[i] + r[j] - d
+            if delta > worst:
+                worst = delta
+            if delta > 0.0:
+                s = 0.5 * (delta + tol) / d
+                pos[i, 0] += s * dx
+                pos[i, 1] += s * dz
+                pos[j, 0] -= s * dx
+                pos[j, 1] -= s * dz
+        for i in range(pos.shape[0]):
+            lo = r[i] + tol
+            if pos[i, 0] < lo:
+                worst = max(worst, lo - pos[i, 0])
+                pos[i, 0] = lo
+            if pos[i, 0] > w - lo:
+                worst = max(worst, pos[i, 0] - (w - lo))
+                pos[i, 0] = w - lo
+            if pos[i, 1] < lo:
+                worst = max(worst, lo - pos[i, 1])
+                pos[i, 1] = lo
+        if worst < tol:
+            return sweep + 1, worst
+    return max_sweeps, worst
+
+
+def remove_overlaps(sim: Simulation, tol: float = 1e-10, max_sweeps: int = 20000) -> np.ndarray:
     """Grain positions with every grain-grain and grain-wall overlap pushed apart (m).
 
-    Jacobi iterations over the pairs of the current Verlet list: each overlapping pair moves
-    apart by half its overlap each, walls push grains back inside. Used to start a stiffer
-    (kn = 1.2e7) run from a bed settled with soft springs without an explosive release of
-    the soft overlaps.
+    Gauss-Seidel sweeps over the pairs of the current Verlet list, bottom up: each overlapping pair
+    moves apart by half its overlap (plus ``tol``) each, walls push grains back inside,
+    until no overlap exceeds ``tol``. Used to start a stiffer (kn = 1.2e7) run from a bed
+    settled with soft springs without an explosive release of the soft overlaps (they are
+    ~0.1 % of a radius, far below the skin, so the list stays valid).
+
+    Raises:
+        RuntimeError: not converged after ``max_sweeps`` sweeps.
     """
     n = sim.n_grains
     m = int(sim.nl_start[n])
@@ -511,22 +632,12 @@ def remove_overlaps(sim: Simulation, tol: float = 1e-10, max_iter: int = 2000) -
     j = sim.nl_j[:m].astype(np.int64)
     keep = j < n
     i, j = i[keep], j[keep]
-    pos = sim.pos[:n].copy()
-    r = sim.radius[:n]
-    w = sim.bed.box_width
-    for _ in range(max_iter):
-        d = pos[i] - pos[j]
-        dist = np.sqrt(np.einsum("ij,ij->i", d, d))
-        delta = r[i] + r[j] - dist
-        hit = delta > 0
-        worst = float(delta.max(initial=0.0))
-        np.clip(pos[:, 0], r + tol, w - r - tol, out=pos[:, 0])
-        np.maximum(pos[:, 1], r + tol, out=pos[:, 1])
-        if worst < tol:
-            break
-        push = (0.5 * (delta[hit] + tol) / dist[hit])[:, None] * d[hit]
-        np.add.at(pos, i[hit], push)
-        np.add.at(pos, j[hit], -push)
+    order = np.argsort(sim.pos[i, 1] + sim.pos[j, 1], kind="stable")  # bottom up: pushes propagate
+    pos = np.ascontiguousarray(sim.pos[:n].copy())
+    sweeps, worst = _relax_pairs(pos, np.ascontiguousarray(sim.radius[:n]), i[order], j[order],
+                                 sim.bed.box_width, tol, max_sweeps)
+    if worst >= tol:
+        raise RuntimeError(f"overlap removal did not converge: {worst:.3e} m left after {sweeps} sweeps")
     return pos
 
 
@@ -728,17 +839,18 @@ def main(argv: list[str] | None = None) -> int:
                   f"{ev.max_overlap_shaking:.4f} (of min(r_i, r_j); limit {p.solver.max_overlap_ratio:g}); "
                   f"evaluation {ev.wall:.1f} s  [{ev.load}]")
     if a.scaling:
-        print("  scaling (dense lattice beds, ~8 cm deep, shaken with the wiggle law):")
+        print("  scaling (beds cut from side-by-side copies of the settled bed, shaken with the wiggle law):")
         base = None
+        settled = cached_bed(preset, 0, a.cache)
         for n in [int(v) for v in a.scaling_n.split(",")]:
-            steps = max(200, (2000 if quick else 8_000_000) // max(n, 1) * 10) if a.steps is None else n_steps
-            tpn, nbytes, _ = scaling_point(n, steps, settle_steps=500 if quick else 3000)
+            steps = max(200, (2_000_000 if quick else 40_000_000) // n) if a.steps is None else n_steps
+            tpn, nbytes, pairs = scaling_point(settled, n, steps, relax_steps=200 if quick else 2000)
             cost = tpn.wall / (n * steps)
             base = cost if base is None else base
             print(f"    N = {n:6d}: {tpn.grain_steps_per_s:.3e} grain-steps/s, "
                   f"{cost * 1e9:.1f} ns/grain-step "
-                  f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {steps} steps, "
-                  f"{tpn.rebuilds} rebuilds  [{tpn.load}]")
+                  f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {pairs:.2f} pairs/grain, "
+                  f"{steps} steps, {tpn.rebuilds} rebuilds  [{tpn.load}]")
     if a.workers:
         for w in [int(v) for v in a.workers.split(",")]:
             per_h, wall = evaluations_per_hour(a.workers_preset, w, 2 * w, a.cache)

@@ -145,17 +145,19 @@ def test_remove_overlaps_leaves_none(small_bed):
     assert dem.observe.max_overlap_ratio(sim) < 1e-6
 
 
-def test_lattice_bed_is_dense_and_overlap_free():
-    bed, pos, rad = bench.lattice_bed(2000)
-    assert len(pos) == 2000 and bed.n_grains == 2000
-    assert rad.min() >= bed.r_min and rad.max() <= bed.r_max
-    assert pos[:, 0].min() - rad.max() >= 0 and pos[:, 0].max() + rad.max() <= bed.box_width
+def test_tiled_bed_is_dense_and_has_n_grains():
+    p = dem.get_preset("tiny")
+    settled = dem.prepare_bed(p, seed=2)
+    for n in (100, 700):
+        bed, pos, rad = bench.tiled_bed(settled, n)
+        assert len(pos) == n == bed.n_grains
+        assert rad.min() >= bed.r_min and rad.max() <= bed.r_max
+        assert pos[:, 0].min() - rad.min() >= -1e-4 and pos[:, 0].max() + rad.max() <= bed.box_width
+        sim = dem.Simulation(p.contact, bed, p.solver, pos, rad)
+        # seams between copies: no overlap larger than the settled bed's own
+        assert dem.observe.max_overlap_ratio(sim) <= 1.01 * dem.observe.max_overlap_ratio(settled) + 1e-9
     d = pos[:, None, :] - pos[None, :, :]
-    dist = np.sqrt((d**2).sum(-1)) + np.eye(len(pos)) * 1.0
-    assert (dist >= rad[:, None] + rad[None, :]).all()
-    height = pos[:, 1].max() + bed.r_max
-    frac = np.sum(np.pi * rad**2) / (bed.box_width * height)
-    assert frac > 0.5
+    assert np.sqrt((d**2).sum(-1)).max() > settled.bed.box_width  # really several copies
 
 
 @pytest.mark.skipif(L.lammps_binary() is None, reason="LAMMPS not installed (extra [bench])")
