@@ -130,23 +130,23 @@ def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) ->
     return body.mass_for_density(density_ratio * rho_eff * d_mean), rho_eff
 
 
-def _advance_with_events(sim: dem.Simulation, n_steps: int, events: list[tuple[int, Any]],
+def _advance_with_events(sim: dem.Simulation, n_steps: int, events: list[tuple[list[int], Any]],
                          bar=None) -> None:
-    """Advance ``n_steps``, calling each ``fn(rel_step)`` every ``k`` steps (relative to now)."""
-    start = sim.step
-    nxt = [k for k, _ in events]
+    """Advance ``n_steps``, calling ``fn(rel_step)`` at each listed step (relative to now, sorted)."""
+    queues = [[k for k in steps if 0 < k <= n_steps] for steps, _ in events]
+    pos = [0] * len(events)
     done = 0
     while done < n_steps:
-        target = min([n_steps, *nxt])
+        target = min([n_steps] + [q[i] for q, i in zip(queues, pos, strict=True) if i < len(q)])
         if target > done:
             sim.advance(n_steps=target - done)
             if bar is not None:
                 bar.update(target - done)
             done = target
-        for e, (k, fn) in enumerate(events):
-            if nxt[e] == done:
-                fn(sim.step - start)
-                nxt[e] += k
+        for e, (_, fn) in enumerate(events):
+            if pos[e] < len(queues[e]) and queues[e][pos[e]] == done:
+                fn(done)
+                pos[e] += 1
 
 
 def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
@@ -252,7 +252,9 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         ob.mark_shake_start(sim)
         release_sink = z_placed - float(ob.reference_point(sim)[1])
         n_steps = round(duration / sim.dt)
-        k_sample = max(1, round(1.0 / (sample_rate * sim.dt)))
+        # sample k at the step nearest to k / sample_rate (no drift), k = 1 .. duration * rate
+        n_samples = math.floor(duration * sample_rate + 1e-9)
+        sample_steps = [round(k / (sample_rate * sim.dt)) for k in range(1, n_samples + 1)]
         ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
 
         def sample(rel):
@@ -260,11 +262,12 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
             hs.append(ob.depth(sim))
             ths.append(ob.tilt(sim))
 
-        events = [(k_sample, sample)]
+        events = [(sample_steps, sample)]
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
-            events.append((k_frame, lambda _: recorder.frame(sim, "shake")))
+            frames = list(range(k_frame, n_steps + 1, k_frame))
+            events.append((frames, lambda _: recorder.frame(sim, "shake")))
         bar = None
         if progress:
             from tqdm.auto import tqdm

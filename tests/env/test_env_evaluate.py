@@ -1,0 +1,107 @@
+import json
+
+import numpy as np
+import pytest
+
+import dem
+from shake_env import Design, Result, RewardConfig, evaluate
+from shake_env.cli import main as cli_main
+
+TINY = dem.get_preset("tiny")
+
+
+@pytest.mark.parametrize("name", Design.REFERENCE_NAMES)
+def test_reference_bodies_end_to_end(tiny_cache, name):
+    d = Design.reference(name)
+    r = evaluate(d, "study-gamma-1.0", seed=0, preset="tiny", cache_dir=tiny_cache, sample_rate=100.0)
+    assert isinstance(r, Result) and r.preset == "tiny" and r.scenario == "study-gamma-1.0"
+    m = r.metrics
+    assert all(np.isfinite(v) for v in m.values())
+    n = round(TINY.shake.duration * 100.0)
+    assert len(r.t) == len(r.h_mm) == len(r.theta_deg) == n + 1
+    np.testing.assert_allclose(np.diff(r.t), 0.01, rtol=1e-3)
+    assert r.h_mm[0] == 0.0 and m["max_tilt_deg"] >= abs(m["final_tilt_deg"])
+    assert m["max_overlap_ratio"] < TINY.solver.max_overlap_ratio
+    # isodense: bulk density = bed effective density (quasi-2D: per mean grain diameter)
+    assert m["mass_kg"] == pytest.approx(m["bed_effective_density"] * r.design.build().area
+                                         * 2 * TINY.bed.r_mean, rel=0.02)
+    assert m["n_particles"] == d.n_particles
+    assert r.reward == pytest.approx(-(abs(m["final_tilt_deg"]) / 10 + max(m["final_sink_mm"], 0) / 10))
+    flat = r.to_dict()
+    json.dumps(flat)
+    assert flat["design_aspect_ratio"] == d.aspect_ratio and flat["seed"] == 0 and "version" in flat
+    assert set(r.segment_torques) == set(d.segment_names())
+
+
+class _Dummy:
+    frame_rate = 100.0
+
+    def __init__(self):
+        self.frames, self.started, self.finished = [], None, None
+
+    def start(self, sim, info):
+        self.started = info
+
+    def frame(self, sim, phase):
+        self.frames.append((phase, sim.step))
+
+    def finish(self, result):
+        self.finished = result
+
+
+def test_recorder_protocol_does_not_change_the_result(tiny_cache, short):
+    rec = _Dummy()
+    a = evaluate(Design.ring(), short, seed=1, preset="tiny", cache_dir=tiny_cache, recorder=rec)
+    b = evaluate(Design.ring(), short, seed=1, preset="tiny", cache_dir=tiny_cache)
+    assert a.metrics["final_tilt_deg"] == b.metrics["final_tilt_deg"]
+    assert a.metrics["final_sink_mm"] == b.metrics["final_sink_mm"]
+    assert rec.started["phase"] == "release" and rec.started["segments"] == Design.ring().segment_names()
+    phases = [p for p, _ in rec.frames]
+    assert phases[0] == "release" and phases[-1] == "shake" and rec.finished is a
+    shake_steps = np.diff([s for p, s in rec.frames if p == "shake"])
+    assert (shake_steps == round(1 / (100.0 * TINY.solver.dt))).all()
+
+
+def test_bad_arguments(tiny_cache, short):
+    with pytest.raises(ValueError, match="known scenarios"):
+        evaluate(Design.ring(), "nope", preset="tiny", cache_dir=tiny_cache)
+    with pytest.raises(ValueError, match="seed"):
+        evaluate(Design.ring(), short, seed=-1, preset="tiny", cache_dir=tiny_cache)
+    with pytest.raises(ValueError, match="unknown preset"):
+        evaluate(Design.ring(), short, preset="huge", cache_dir=tiny_cache)
+    with pytest.raises(ValueError, match="width_mm"):
+        evaluate(Design(width_mm=99.0), short, preset="tiny", cache_dir=tiny_cache)
+
+
+def test_unstable_run_names_design_and_scenario(tmp_path, short):
+    brittle = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
+    with pytest.raises(dem.SimulationUnstable, match=r"scenario 'short'.*preset 'brittle'"):
+        evaluate(Design.ring(), short, preset=brittle, cache_dir=tmp_path)
+
+
+def test_reward_config():
+    m = {"final_tilt_deg": -4.0, "final_sink_mm": -1.0, "n_particles": 1681.0}
+    rc = RewardConfig(w_tilt=2.0, theta_ref_deg=8.0, w_material=1.0)
+    t = rc.terms(m)
+    assert t == {"tilt": 1.0, "sink": 0.0, "material": 1.0} and rc.scalar(t) == -2.0
+    with pytest.raises(ValueError, match="h_ref_mm"):
+        RewardConfig(h_ref_mm=0.0)
+
+
+def test_cli_evaluate_and_prepare_beds(tiny_cache, tmp_path, capsys):
+    assert cli_main(["prepare-beds", "--preset", "tiny", "--seeds", "0-1", "--cache-dir", tiny_cache,
+                     "--no-progress"]) == 0
+    assert "seed 1: cached" in capsys.readouterr().out
+    out = tmp_path / "r.json"
+    assert cli_main(["evaluate", "--preset", "tiny", "--design", "custom", "--leg-height-mm", "5",
+                     "--n-legs", "3", "--duration", "0.05", "--cache-dir", tiny_cache,
+                     "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "tilt [deg]" in text and "custom" in text
+    rec = json.loads(out.read_text())
+    assert rec[0]["design_n_legs"] == 3 and len(rec[0]["h_mm"]) > 1
+    assert cli_main(["evaluate", "--design", "custom", "--aspect-ratio", "9"]) == 2
+    assert "aspect_ratio" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli_main(["evaluate", "--help"])
+    assert "mm" in capsys.readouterr().out
