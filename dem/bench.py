@@ -656,6 +656,7 @@ class PeerResult:
         dem_rebuilds: dem's neighbour rebuilds.
         load_before: load average before the LAMMPS run.
         lammps_classic: LAMMPS with the classic wall fix (timing only), or None.
+        skin: Verlet skin of both engines, m.
     """
 
     kn: float
@@ -668,6 +669,7 @@ class PeerResult:
     dem_rebuilds: int
     load_before: str
     lammps_classic: object = None
+    skin: float = math.nan
 
     @property
     def ratio(self) -> float:
@@ -692,22 +694,35 @@ KE_TOLERANCE = 0.05
 """Allowed relative difference of the mean bed kinetic energy between dem and LAMMPS."""
 
 
+def with_kn(base: Preset, kn: float) -> Preset:
+    """``base`` with the study's contact law at stiffness ``kn`` and dt = t_c/50 re-derived."""
+    return make_preset(f"{base.name}-kn{kn:g}", kn, base.bed, base.shake, base.description, base.trades,
+                       max_overlap_ratio=base.solver.max_overlap_ratio, ke_threshold=base.ke_threshold,
+                       settle_max_time=base.settle_max_time, body_settle_max_time=base.body_settle_max_time)
+
+
 def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Path | None = None,
-                samples: int = 50, classic: bool = True) -> PeerResult:
+                samples: int = 50, classic: bool = True, rounds: int = 1,
+                base: Preset | None = None) -> PeerResult:
     """Run the settled standard bed (no intruder) shaken with the wiggle law in both engines.
 
-    Both start from the same state: the cached bed settled at kn = 1.2e4 N/m, fresh contact
-    history (LAMMPS reads none); for a stiffer ``kn`` its overlaps are removed first
-    (:func:`remove_overlaps`) and velocities set to zero.
+    ``rounds`` > 1 alternates the engines that many times and keeps each engine's fastest
+    round (every round does identical work), which is fairer on a shared machine.
+
+    Both start from the same state: the cached bed of ``base`` (default
+    :func:`standard_preset`, settled at its own kn), fresh contact history (LAMMPS reads
+    none); for another ``kn`` its overlaps are removed first (:func:`remove_overlaps`) and
+    velocities set to zero.
     """
     import tempfile
 
     from . import lammps
 
-    soft = cached_bed(standard_preset(STANDARD_KN), seed, cache)
-    preset = standard_preset(kn)
+    base = standard_preset(STANDARD_KN) if base is None else base
+    soft = cached_bed(base, seed, cache)
+    preset = base if kn == base.contact.kn else with_kn(base, kn)
     n = soft.n_grains
-    if kn == STANDARD_KN:
+    if kn == base.contact.kn:
         pos, vel, omega = soft.pos[:n].copy(), soft.vel[:n].copy(), soft.omega[:n].copy()
     else:
         pos, vel, omega = remove_overlaps(soft), np.zeros((n, 2)), np.zeros(n)
@@ -723,28 +738,38 @@ def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Pa
     script = lammps.input_script("bed.data", preset.contact, preset.solver, run)
 
     warm_up(preset)
-    sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad, vel)
-    sim.omega[:n] = omega
-    sim.refresh()
-    sim.set_wall_motion(WiggleMotion(shake.amplitude, shake.frequency))
-    ke = [(0, sim.kinetic_energy())]
-    s0 = sim.step
 
-    def record(s: Simulation) -> None:
-        ke.append((s.step - s0, s.kinetic_energy()))
+    def run_dem() -> tuple[Throughput, list]:
+        sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad, vel)
+        sim.omega[:n] = omega
+        sim.refresh()
+        sim.set_wall_motion(WiggleMotion(shake.amplitude, shake.frequency))
+        ke = [(0, sim.kinetic_energy())]
+        s0 = sim.step
 
-    tp = time_steps(sim, n_steps, callback=record, every=every)
-    load_before = load_avg()
-    res = lammps.run(workdir, script)
-    if not math.isclose(res.total_mass, float(sim.mass[:n].sum()), rel_tol=1e-9):
-        raise RuntimeError(f"LAMMPS total mass {res.total_mass} != dem's {sim.mass[:n].sum()}")
+        def record(s: Simulation) -> None:
+            ke.append((s.step - s0, s.kinetic_energy()))
+
+        return time_steps(sim, n_steps, callback=record, every=every), ke
+
+    total_mass = float(np.sum(4.0 / 3.0 * math.pi * rad**3 * preset.bed.density))
+    tp = res = res_c = ke = load_before = None
+    for _ in range(rounds):  # alternate the engines; keep each one's fastest round
+        tp_k, ke = run_dem()
+        tp = tp_k if tp is None or tp_k.wall < tp.wall else tp
+        load_k = load_avg()
+        res_k = lammps.run(workdir, script)
+        if res is None or res_k.loop_time < res.loop_time:
+            res, load_before = res_k, load_k
+        if classic:
+            rc = lammps.run(workdir / "classic", lammps.input_script(
+                "../bed.data", preset.contact, preset.solver, run, walls="classic"))
+            res_c = rc if res_c is None or rc.loop_time < res_c.loop_time else res_c
+    if not math.isclose(res.total_mass, total_mass, rel_tol=1e-9):
+        raise RuntimeError(f"LAMMPS total mass {res.total_mass} != dem's {total_mass}")
     ke_l = np.column_stack([res.thermo[:, 0], res.thermo[:, 1] + res.thermo[:, 2]])
-    res_c = None
-    if classic:
-        res_c = lammps.run(workdir / "classic", lammps.input_script(
-            "../bed.data", preset.contact, preset.solver, run, walls="classic"))
     return PeerResult(kn, n_steps, preset.solver.dt, tp, res, np.array(ke), ke_l, tp.rebuilds,
-                      load_before, res_c)
+                      load_before, res_c, preset.solver.skin)
 
 
 # ------------------------------------------------------------------------------ report
@@ -755,21 +780,25 @@ def _mib(b: float) -> str:
 def _print_peer(r: PeerResult) -> None:
     lm = r.lammps
     ke_d, ke_l, rel = r.ke_check()
-    print(f"peer LAMMPS, kn = {r.kn:g} N/m, dt = {r.dt:.3e} s, {r.n_steps} shaken steps (wiggle "
+    print(f"  peer LAMMPS, kn = {r.kn:g} N/m, dt = {r.dt:.3e} s, {r.n_steps} shaken steps (wiggle "
           f"A(1 - cos wt), Gamma = 1, 5 Hz), {r.dem.n_grains} grains, no intruder, serial:")
-    print(f"  dem    {r.dem.grain_steps_per_s:10.3e} grain-steps/s  ({r.dem.wall:.2f} s, "
+    print(f"    settings, both: velocity Verlet, the same dt, skin {r.skin * 1e3:g} mm, list rebuilt once "
+          "any particle moved skin/2 (LAMMPS: neighbor SKIN bin, neigh_modify delay 0 every 1 check yes), "
+          "solid-sphere inertia 2/5 m r^2, m_eff = m_i m_j/(m_i + m_j), walls m_eff = m_i; dem: Numba, "
+          "1 thread; LAMMPS: 1 MPI rank, OMP_NUM_THREADS=1, no suffix")
+    print(f"    dem    {r.dem.grain_steps_per_s:10.3e} grain-steps/s  ({r.dem.wall:.2f} s, "
           f"{r.dem_rebuilds} neighbour rebuilds)  [{r.dem.load}]")
-    print(f"  LAMMPS {lm.grain_steps_per_s:10.3e} grain-steps/s  ({lm.loop_time:.2f} s, "
+    print(f"    LAMMPS {lm.grain_steps_per_s:10.3e} grain-steps/s  ({lm.loop_time:.2f} s, "
           f"{lm.neighbor_builds} neighbour builds; " + ", ".join(
               f"{k} {v:.2f} s" for k, v in lm.breakdown.items() if v > 0.005) + f")  [{r.load_before}]")
     if r.lammps_classic is not None:
         lc = r.lammps_classic
-        print(f"  LAMMPS {lc.grain_steps_per_s:10.3e} grain-steps/s with the classic wall fix "
+        print(f"    LAMMPS {lc.grain_steps_per_s:10.3e} grain-steps/s with the classic wall fix "
               f"(timing only; {lc.loop_time:.2f} s)")
-    print(f"  ratio dem/LAMMPS = {r.ratio:.2f} (same physics)"
+    print(f"    ratio dem/LAMMPS = {r.ratio:.2f} (same physics)"
           + (f", {r.ratio_classic:.2f} against classic walls" if r.lammps_classic is not None else ""))
     ok = "agree" if rel <= KE_TOLERANCE else "DISAGREE"
-    print(f"  cross-check, mean bed kinetic energy over {len(r.ke_dem) - 1} samples: dem {ke_d:.6e} J, "
+    print(f"    cross-check, mean bed kinetic energy over {len(r.ke_dem) - 1} samples: dem {ke_d:.6e} J, "
           f"LAMMPS {ke_l:.6e} J, relative difference {rel:.2e} (tolerance {KE_TOLERANCE:g}): {ok}")
 
 
@@ -790,6 +819,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")
     ap.add_argument("--peer-steps", type=int, default=None, help="steps for --peer at kn = 1.2e4")
     ap.add_argument("--peer-stiff-steps", type=int, default=None, help="steps for --peer at kn = 1.2e7")
+    ap.add_argument("--rounds", type=int, default=1,
+                    help="alternate dem and LAMMPS this many times, keep each one's best (--peer)")
     ap.add_argument("--no-eval", action="store_true", help="skip the design evaluations")
     ap.add_argument("--no-profile", action="store_true", help="skip the step profile")
     a = ap.parse_args(argv)
@@ -859,8 +890,8 @@ def main(argv: list[str] | None = None) -> int:
     if a.peer == "lammps":
         soft = a.peer_steps or (2000 if quick else 20000)
         stiff = a.peer_stiff_steps or (500 if quick else 5000)
-        for kn, steps in ((STANDARD_KN, soft), (1.2e7, stiff)):
-            _print_peer(peer_lammps(kn, steps, a.cache))
+        for kn, steps in ((preset.contact.kn, soft), (1.2e7, stiff)):
+            _print_peer(peer_lammps(kn, steps, a.cache, rounds=a.rounds, base=preset))
     print(f"  peak memory (RSS): {_mib(peak_rss_bytes())}")
     return 0
 

@@ -190,3 +190,13 @@ def test_bench_quick_smoke(tmp_path):
     assert re.search(r"design evaluation tiny: [\d.]+ s wall", out.stdout)
     assert re.search(r"peak memory \(RSS\): [\d.]+ MiB", out.stdout)
     assert list(tmp_path.glob("bed_*_seed0.npz")), "the settled bed must be cached"
+
+
+@pytest.mark.skipif(L.lammps_binary() is None, reason="LAMMPS not installed (extra [bench])")
+def test_bench_quick_peer_lammps(tmp_path, capsys):
+    assert bench.main(["--quick", "--no-eval", "--no-profile", "--peer", "lammps",
+                       "--peer-steps", "1000", "--peer-stiff-steps", "200", "--cache", str(tmp_path)]) == 0
+    out = capsys.readouterr().out
+    ratios = [float(v) for v in re.findall(r"ratio dem/LAMMPS = ([\d.]+) \(same physics\)", out)]
+    assert len(ratios) == 2 and all(r > 0 for r in ratios)
+    assert out.count("): agree") == 2, out
