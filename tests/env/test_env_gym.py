@@ -80,7 +80,8 @@ def test_bad_inputs(tiny_cache, short):
 
 def test_make_with_module_prefix_and_vector_reward_and_render(tiny_cache, short):
     env = gym.make("shake_env:FoundationDesign-v0", scenario=short, preset="tiny", cache_dir=tiny_cache,
-                   n_legs=2, reward_mode="vector", w_material=0.5, render_mode="rgb_array")
+                   n_legs=2, reward_mode="vector", w_material=0.5, render_mode="rgb_array",
+                   disable_env_checker=True)  # the passive checker expects scalar rewards
     assert env.action_space.shape == (4,)
     env.reset(seed=3)
     img0 = env.render()
