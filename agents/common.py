@@ -366,16 +366,16 @@ class EvalPool:
             return self.client.submit(fn, *args, pure=False)
         if self.kind == "process":
             return self._executor.submit(fn, *args)
-        fut: cf.Future = cf.Future()
-        try:
-            fut.set_result(fn(*args))
-        except Exception as exc:  # handed to the caller through the future
-            fut.set_exception(exc)
-        return fut
+        return _DeferredFuture(fn, args)
 
     def wait_any(self, futures: Iterable) -> tuple[list, list]:
         """Block until one of ``futures`` is done; returns (done, pending)."""
         futures = list(futures)
+        if self.kind == "serial":  # run the first unfinished one now, in this process
+            todo = [f for f in futures if not f.done()]
+            if todo:
+                todo[0].run()
+            return [f for f in futures if f.done()], [f for f in futures if not f.done()]
         if self.kind == "dask":
             from dask.distributed import wait
 
@@ -399,6 +399,28 @@ class EvalPool:
 
     def __exit__(self, exc_type, exc, tb) -> None:
         self.close(cancel=exc_type is not None)
+
+
+class _DeferredFuture:
+    """A future of the in-process pool: runs when the evaluator waits on it, one at a time."""
+
+    def __init__(self, fn: Callable, args: tuple):
+        self._fn, self._args = fn, args
+        self._future: cf.Future = cf.Future()
+
+    def run(self) -> None:
+        try:
+            self._future.set_result(self._fn(*self._args))
+        except Exception as exc:  # handed to the caller through result()
+            self._future.set_exception(exc)
+
+    def done(self) -> bool:
+        return self._future.done()
+
+    def result(self):
+        if not self.done():
+            self.run()
+        return self._future.result()
 
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:

@@ -1,0 +1,23 @@
+"""The campaign writes its results, a mean +- sigma table per body and Gamma, and figures."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from agents.campaign import CampaignConfig, run
+from agents.common import ResultsStore
+
+
+def test_campaign_table_and_figures(bed_cache, tmp_path):
+    config = CampaignConfig(preset="tiny", gammas=(0.5,), bodies=("no_ring",), seeds=(0, 1), workers=0,
+                            out=str(tmp_path / "camp"), cache_dir=bed_cache, progress=False)
+    out = run(config)
+    rows = ResultsStore(out["results"]).rows
+    assert sorted(r["eval_id"] for r in rows) == ["no_ring-G0.5/s0", "no_ring-G0.5/s1"]
+    assert {r["scenario"] for r in rows} == {"study-gamma-0.5"}
+    assert len(list((tmp_path / "camp" / "series").glob("*.npz"))) == 2
+    ok = [r for r in rows if r["status"] == "ok"]
+    sink = np.array([r["final_sink_mm"] for r in ok])
+    text = out["summary"].read_text()
+    assert "No-ring" in text and f"{sink.mean():.3g} ± {sink.std():.2g}" in text
+    assert any(p.name == "sink_tilt_vs_gamma.png" for p in out["figures"])

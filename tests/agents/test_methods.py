@@ -1,0 +1,89 @@
+"""Each method end to end on the tiny preset with a tiny budget; resume; the Pareto front."""
+
+from __future__ import annotations
+
+import math
+import shutil
+
+import numpy as np
+import pytest
+
+from agents import run_study
+from agents.common import ResultsStore
+
+
+def _check_study(result, config):
+    rows = ResultsStore(result.results_path).rows
+    search = [r for r in rows if r["method"] == config.method]
+    assert len(result.scores) == config.budget
+    assert len(search) == config.budget * len(config.bed_seeds)
+    assert len({r["eval_id"] for r in rows}) == len(rows)
+    for r in search:
+        assert r["preset"] == "tiny" and r["scenario"] == config.scenario
+        assert math.isfinite(r["eval_wall_s"])
+        # a run the engine refuses (tiny preset, tall body) is kept as a failed row with its reason
+        assert r["status"] == "ok" or (r["status"] == "failed" and "Simulation" in r["error"]), r.get("error")
+        if r["status"] == "ok":
+            for key in ("final_tilt_deg", "max_tilt_deg", "final_sink_mm", "reward"):
+                assert math.isfinite(r[key])
+        assert all(-1.0 <= r[f"action_{i}"] <= 1.0 for i in range(5) if f"action_{i}" in r)
+    losses = [s.loss for s in result.scores]
+    assert result.best[0]["loss"] == min(losses)  # the table starts with the best design
+    assert all(s.ok == math.isfinite(s.loss) for s in result.scores)
+
+
+@pytest.mark.parametrize(("method", "kw"),
+                         [("cma", {"popsize": 2}), ("tpe", {}), ("grid", {"grid_levels": 2})])
+def test_method_end_to_end(tiny, method, kw):
+    config = tiny(method, budget=2, **kw)
+    result = run_study(config)
+    _check_study(result, config)
+    assert (result.out_dir / "trace.png").stat().st_size > 0
+
+
+def test_random_with_references_table_and_plots(tiny):
+    config = tiny("random", budget=2, references=True)
+    result = run_study(config)
+    _check_study(result, config)
+    assert [s.candidate.candidate_id for s in result.references] == ["ref-no_ring", "ref-ring"]
+    assert "No-ring" in result.table and "Ring" in result.table
+    assert {p.name for p in result.figures} == {"trace.png", "pareto.png"}
+    assert "No-ring" in (result.out_dir / "summary.md").read_text()
+
+
+def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
+    config = tiny("nsga2", budget=3, popsize=2, workers=2)
+    result = run_study(config)
+    _check_study(result, config)
+    assert {r["pid"] for r in ResultsStore(result.results_path).rows} - {__import__("os").getpid()}
+    pts = np.array([s.objective_values(config.objectives) for s in result.scores if s.ok])
+    front = np.array([[d[k] if "tilt" not in k else abs(d[k]) for k in config.objectives]
+                      for d in result.pareto])
+    assert len(front) >= 1
+    for f in front:
+        assert not any(np.all(p <= f) and np.any(p < f) for p in pts)  # nobody dominates it
+    for p in pts:  # every candidate is on the front or dominated by it
+        assert any(np.all(f <= p) for f in front)
+
+
+def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeypatch, tmp_path):
+    import agents.common as common
+
+    full = run_study(tiny("cma", budget=4, popsize=2, out=str(tmp_path / "full")))
+    # an interrupted study: the same folder with the last finished simulation lost
+    part = tmp_path / "part"
+    shutil.copytree(full.out_dir, part)
+    lines = (part / "results.csv").read_text().splitlines(keepends=True)
+    (part / "results.csv").write_text("".join(lines[:-1]))
+    calls = []
+    real = common.evaluate_task
+    monkeypatch.setattr(common, "evaluate_task", lambda task: calls.append(task["eval_id"]) or real(task))
+    resumed = run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
+    assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
+    a = [s.candidate.action for s in full.scores]
+    b = [s.candidate.action for s in resumed.scores]
+    assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
+    assert [s.loss for s in full.scores] == [s.loss for s in resumed.scores]  # deterministic sims
+    calls.clear()
+    run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
+    assert calls == []  # a finished study runs nothing
