@@ -138,10 +138,10 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
         fill[c] += 1
 
     cap = max(capacity, 16)
-    nl_j = np.empty(cap, np.int32)
-    nl_hist = np.empty(cap, np.float64)
-    nl_fn = np.empty(cap, np.float64)
-    nl_ft = np.empty(cap, np.float64)
+    nl_j = np.zeros(cap, np.int32)  # zeros, not empty: snapshots are then byte-reproducible
+    nl_hist = np.zeros(cap, np.float64)
+    nl_fn = np.zeros(cap, np.float64)
+    nl_ft = np.zeros(cap, np.float64)
     m = 0
     for i in range(n):
         new_start[i] = m
@@ -192,14 +192,14 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
 
 @njit
 def _grow_int(a, cap):
-    b = np.empty(cap, a.dtype)
+    b = np.zeros(cap, a.dtype)
     b[: a.shape[0]] = a
     return b
 
 
 @njit
 def _grow_float(a, cap):
-    b = np.empty(cap, a.dtype)
+    b = np.zeros(cap, a.dtype)
     b[: a.shape[0]] = a
     return b
 

@@ -10,6 +10,7 @@ local bed surface, bottom horizontal, and releases it.
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 
 import numpy as np
 
@@ -94,10 +95,13 @@ def deposit(bed: BedParams, seed: int, max_candidates_per_grain: int = 2000
 
 
 def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval: float = 0.01,
-           progress: bool = False, what: str = "bed", min_time: float = 0.0) -> float:
+           progress: bool = False, what: str = "bed", min_time: float = 0.0,
+           callback: Callable[[Simulation], None] | None = None, every: int | None = None) -> float:
     """Run with the current wall motion until the kinetic energy is below ``ke_threshold`` (J).
 
     The test is made every ``check_interval`` simulated seconds, after at least ``min_time``.
+    ``callback(sim)`` is called every ``every`` steps (counted from the simulation's step 0,
+    as in :meth:`Simulation.advance`); it does not change the trajectory.
 
     Returns:
         The simulated time spent, s.
@@ -105,7 +109,7 @@ def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval
     Raises:
         SettlingTimeout: not settled after ``max_time`` simulated seconds.
     """
-    every = max(1, round(check_interval / sim.dt))
+    check = max(1, round(check_interval / sim.dt))
     t0 = sim.time
     bar = None
     if progress:
@@ -114,10 +118,10 @@ def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.2f} sim s [{elapsed}<{remaining}]")
     try:
         while True:
-            sim.advance(every)
+            sim.advance(check, callback=callback, every=every)
             elapsed = sim.time - t0
             if bar is not None:
-                bar.update(sim.dt * every)
+                bar.update(sim.dt * check)
                 bar.set_postfix(ke=f"{sim.kinetic_energy():.2e} J")
             if elapsed >= min_time and sim.kinetic_energy() < ke_threshold:
                 return elapsed
@@ -170,11 +174,16 @@ def place_body(sim: Simulation, body: RigidBody, x_center: float, mass: float,
     return sim.add_body(body, (x_center, z_com), mass)
 
 
-def release_and_settle(sim: Simulation, preset: Preset, progress: bool = False) -> float:
-    """Let a freshly placed body fall and settle to ``preset.ke_threshold`` (with its guard)."""
+def release_and_settle(sim: Simulation, preset: Preset, progress: bool = False,
+                       callback: Callable[[Simulation], None] | None = None,
+                       every: int | None = None) -> float:
+    """Let a freshly placed body fall and settle to ``preset.ke_threshold`` (with its guard).
+
+    ``callback``/``every`` as in :func:`settle` (e.g. to record frames of the release).
+    """
     return settle(sim, preset.ke_threshold, preset.body_settle_max_time,
                   preset.settle_check_interval, progress=progress, what="intruder",
-                  min_time=0.02)
+                  min_time=0.02, callback=callback, every=every)
 
 
 def new_solver(contact: ContactParams, bed: BedParams, fraction: float = 1.0 / 50.0,

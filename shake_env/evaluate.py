@@ -62,10 +62,10 @@ class Result:
             and ``max_sink_mm`` (downward displacement of the main body's geometric centre
             since shaking began), ``release_tilt_deg`` / ``release_sink_mm`` (tilt at the
             start of shaking, drop from placement to the start of shaking),
-            ``max_overlap_ratio`` (largest overlap / min radius seen by the simulation,
-            bed preparation included), ``wall_time_s``, ``shake_time_s``,
-            ``release_time_s`` (simulated), ``n_particles``, ``mass_kg``,
-            ``density_ratio``, ``bed_effective_density`` (kg/m^3), ``peak_accel_g``.
+            ``max_overlap_ratio`` (largest overlap / min radius during release and
+            shaking), ``wall_time_s``, ``shake_time_s``, ``release_time_s`` (simulated),
+            ``n_particles``, ``mass_kg``, ``density_ratio``, ``bed_effective_density``
+            (kg/m^3), ``peak_accel_g``.
         reward: scalar reward (see :class:`shake_env.reward.RewardConfig`).
         reward_terms: the non-negative cost of each objective (tilt, sink, material).
         t: sample times since shaking began, s.
@@ -150,34 +150,17 @@ def _advance_with_events(sim: dem.Simulation, n_steps: int, events: list[tuple[l
 
 
 def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
-    """Release and settle the placed body; with a recorder, frames are recorded on the way.
+    """Release and settle the placed body (:func:`dem.release_and_settle`), recording frames.
 
-    Without a recorder this is :func:`dem.release_and_settle`. With one, the same protocol
-    (kinetic energy tested every ``settle_check_interval`` after 0.02 s, guard
-    ``body_settle_max_time``) runs here so frames can be taken between the tests.
+    Frames are taken every ``1/recorder.frame_rate`` simulated seconds through the engine's
+    callback; they do not change the trajectory.
     """
     if recorder is None:
         return dem.release_and_settle(sim, preset, progress=progress)
-    check = max(1, round(preset.settle_check_interval / sim.dt))
-    frame_every = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
-    t0 = sim.time
     recorder.frame(sim, "release")
-    next_frame = sim.step + frame_every
-    while True:
-        end = sim.step + check
-        while sim.step < end:
-            sim.advance(n_steps=min(end, next_frame) - sim.step)
-            if sim.step == next_frame:
-                recorder.frame(sim, "release")
-                next_frame += frame_every
-        elapsed = sim.time - t0
-        if elapsed >= 0.02 and sim.kinetic_energy() < preset.ke_threshold:
-            break
-        if elapsed >= preset.body_settle_max_time:
-            raise dem.SettlingTimeout(
-                f"intruder not settled after {elapsed:.3f} s of simulated time: kinetic energy "
-                f"{sim.kinetic_energy():.3e} J > threshold {preset.ke_threshold:.1e} J")
-    return sim.time - t0
+    every = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
+    return dem.release_and_settle(sim, preset, progress=progress, every=every,
+                                  callback=lambda s: recorder.frame(s, "release"))
 
 
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
@@ -243,6 +226,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
         mass, rho_eff = body_mass(sim, body, sc.density_ratio)
         dem.place_body(sim, body, 0.5 * p.bed.box_width, mass)
+        sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
         z_placed = float(ob.reference_point(sim)[1])
         if recorder is not None:
             recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
