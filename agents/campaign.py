@@ -112,7 +112,7 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
         scores = study.evaluator.evaluate(cands)
     rows = summary_rows(scores)
     table = markdown_table(rows, ["body", "gamma", "sink", "tilt", "n"],
-                           ["body", "Gamma", "final sink (mm), mean ± σ", "max |tilt| (deg), mean ± σ",
+                           ["body", "Gamma", "final sink (mm), mean ± σ", "max abs tilt (deg), mean ± σ",
                             "seeds ok"])
     n_fail = sum(r.get("status") != "ok" for s in scores for r in s.rows)
     (out / "summary.md").write_text(

@@ -547,6 +547,7 @@ class Score:
         for key in ("final_tilt_deg", "max_tilt_deg", "final_sink_mm", *objectives):
             d[key] = self.mean(key)
             d[f"{key}_std"] = self.std(key)
+        d["objective_values"] = list(self.objective_values(objectives))
         return d
 
 

@@ -57,8 +57,7 @@ def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
     _check_study(result, config)
     assert {r["pid"] for r in ResultsStore(result.results_path).rows} - {__import__("os").getpid()}
     pts = np.array([s.objective_values(config.objectives) for s in result.scores if s.ok])
-    front = np.array([[d[k] if "tilt" not in k else abs(d[k]) for k in config.objectives]
-                      for d in result.pareto])
+    front = np.array([d["objective_values"] for d in result.pareto])
     assert len(front) >= 1
     for f in front:
         assert not any(np.all(p <= f) and np.any(p < f) for p in pts)  # nobody dominates it
