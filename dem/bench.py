@@ -310,6 +310,10 @@ def evaluate_design(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE, 
                       sim.max_overlap_seen, shake.gamma, load_avg())
 
 
+def _warm_worker(name: str) -> float:
+    return warm_up(get_preset(name))
+
+
 def _evaluate_worker(args: tuple[str, int, str, float]) -> float:
     name, seed, cache, x = args
     return evaluate_design(get_preset(name), seed, Path(cache), x_center=x).wall
@@ -330,7 +334,7 @@ def evaluations_per_hour(preset_name: str, workers: int, n_evals: int, cache: Pa
     jobs = [(preset_name, 0, str(cache), float(x)) for x in xs]
     ctx = mp.get_context("spawn")
     with cf.ProcessPoolExecutor(max_workers=workers, mp_context=ctx) as pool:
-        list(pool.map(_evaluate_worker, jobs[:workers]))  # start and warm every worker
+        list(pool.map(_warm_worker, [preset_name] * workers))  # start every worker, load the kernels
         t0 = time.perf_counter()
         list(pool.map(_evaluate_worker, jobs))
         wall = time.perf_counter() - t0
@@ -562,6 +566,9 @@ def scaling_point(settled: Simulation, n_grains: int, n_steps: int, relax_steps:
                   ) -> tuple[Throughput, int, float]:
     """Throughput of a dense shaken bed of ``n_grains`` (:func:`tiled_bed`, Gamma = 1 wiggle).
 
+    Every N is timed at the same shaking phase: ``relax_steps`` at rest, ``relax_steps``
+    shaken, then ``n_steps`` in 5 batches of which the fastest counts (shared machine).
+
     Returns:
         (throughput, bytes of simulation arrays, list pairs per grain).
     """
@@ -572,8 +579,10 @@ def scaling_point(settled: Simulation, n_grains: int, n_steps: int, relax_steps:
     sim.advance(relax_steps)
     sim.set_wall_motion(WiggleMotion(base.shake.amplitude, base.shake.frequency))
     sim.advance(relax_steps)
-    tp = time_steps(sim, n_steps)
-    return tp, state_bytes(sim), float(sim.nl_start[sim.n_particles]) / sim.n_particles
+    batches = [time_steps(sim, max(1, n_steps // 5)) for _ in range(5)]
+    best = min(batches, key=lambda t: t.wall)
+    best.rebuilds = sum(t.rebuilds for t in batches)
+    return best, state_bytes(sim), float(sim.nl_start[sim.n_particles]) / sim.n_particles
 
 
 # ------------------------------------------------------------------------------ peer (LAMMPS)
@@ -816,6 +825,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--scaling-n", default="1000,4000,16000,64000", help="grain counts for --scaling")
     ap.add_argument("--workers", default=None, help="e.g. 1,2: evaluations/hour with spawn workers")
     ap.add_argument("--workers-preset", default="tiny", help="preset for --workers (tiny or fast)")
+    ap.add_argument("--evals-per-worker", type=int, default=2, help="evaluations per worker for --workers")
     ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")
     ap.add_argument("--peer-steps", type=int, default=None, help="steps for --peer at kn = 1.2e4")
     ap.add_argument("--peer-stiff-steps", type=int, default=None, help="steps for --peer at kn = 1.2e7")
@@ -874,19 +884,19 @@ def main(argv: list[str] | None = None) -> int:
         base = None
         settled = cached_bed(preset, 0, a.cache)
         for n in [int(v) for v in a.scaling_n.split(",")]:
-            steps = max(200, (2_000_000 if quick else 40_000_000) // n) if a.steps is None else n_steps
+            steps = (200 if quick else 1000) if a.steps is None else n_steps
             tpn, nbytes, pairs = scaling_point(settled, n, steps, relax_steps=200 if quick else 2000)
-            cost = tpn.wall / (n * steps)
+            cost = tpn.wall / (n * tpn.n_steps)
             base = cost if base is None else base
             print(f"    N = {n:6d}: {tpn.grain_steps_per_s:.3e} grain-steps/s, "
                   f"{cost * 1e9:.1f} ns/grain-step "
                   f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {pairs:.2f} pairs/grain, "
-                  f"{steps} steps, {tpn.rebuilds} rebuilds  [{tpn.load}]")
+                  f"best of 5 x {tpn.n_steps} steps, {tpn.rebuilds} rebuilds in all  [{tpn.load}]")
     if a.workers:
         for w in [int(v) for v in a.workers.split(",")]:
-            per_h, wall = evaluations_per_hour(a.workers_preset, w, 2 * w, a.cache)
+            per_h, wall = evaluations_per_hour(a.workers_preset, w, a.evals_per_worker * w, a.cache)
             print(f"  {a.workers_preset} evaluations with {w} spawn worker(s): {per_h:.0f} per hour "
-                  f"({2 * w} in {wall:.1f} s)  [{load_avg()}]")
+                  f"({a.evals_per_worker * w} in {wall:.1f} s)  [{load_avg()}]")
     if a.peer == "lammps":
         soft = a.peer_steps or (2000 if quick else 20000)
         stiff = a.peer_stiff_steps or (500 if quick else 5000)
