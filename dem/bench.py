@@ -666,6 +666,7 @@ class PeerResult:
         load_before: load average before the LAMMPS run.
         lammps_classic: LAMMPS with the classic wall fix (timing only), or None.
         skin: Verlet skin of both engines, m.
+        intruder: whether the No-ring intruder was in the bed.
     """
 
     kn: float
@@ -679,18 +680,23 @@ class PeerResult:
     load_before: str
     lammps_classic: object = None
     skin: float = math.nan
+    intruder: bool = False
+
+    def lammps_gsps(self, res) -> float:
+        """LAMMPS grain-steps/s counting grains only (not the intruder's atoms)."""
+        return self.dem.n_grains * res.n_steps / res.loop_time
 
     @property
     def ratio(self) -> float:
         """Dem grain-steps/s over LAMMPS grain-steps/s (same physics: granular walls)."""
-        return self.dem.grain_steps_per_s / self.lammps.grain_steps_per_s
+        return self.dem.grain_steps_per_s / self.lammps_gsps(self.lammps)
 
     @property
     def ratio_classic(self) -> float:
         """Dem over LAMMPS with the (cheaper) classic wall fix; nan if not run."""
         if self.lammps_classic is None:
             return math.nan
-        return self.dem.grain_steps_per_s / self.lammps_classic.grain_steps_per_s
+        return self.dem.grain_steps_per_s / self.lammps_gsps(self.lammps_classic)
 
     def ke_check(self) -> tuple[float, float, float]:
         """(mean KE dem, mean KE LAMMPS, relative difference) over the samples after step 0."""
@@ -712,11 +718,14 @@ def with_kn(base: Preset, kn: float) -> Preset:
 
 def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Path | None = None,
                 samples: int = 50, classic: bool = True, rounds: int = 1,
-                base: Preset | None = None) -> PeerResult:
+                base: Preset | None = None, intruder: bool = False) -> PeerResult:
     """Run the settled standard bed (no intruder) shaken with the wiggle law in both engines.
 
     ``rounds`` > 1 alternates the engines that many times and keeps each engine's fastest
     round (every round does identical work), which is fairer on a shared machine.
+    ``intruder`` (only at the base preset's kn) starts from the settled bed with the No-ring
+    intruder, which LAMMPS runs as one ``fix rigid`` body of its 160 surface particles with
+    dem's mass, centre of mass and moment of inertia (``infile``); grain-steps count grains.
 
     Both start from the same state: the cached bed of ``base`` (default
     :func:`standard_preset`, settled at its own kn), fresh contact history (LAMMPS reads
@@ -728,7 +737,9 @@ def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Pa
     from . import lammps
 
     base = standard_preset(STANDARD_KN) if base is None else base
-    soft = cached_bed(base, seed, cache)
+    if intruder and kn != base.contact.kn:
+        raise ValueError("the intruder peer run is only available at the base preset's kn")
+    soft = (cached_bed_with_intruder if intruder else cached_bed)(base, seed, cache)
     preset = base if kn == base.contact.kn else with_kn(base, kn)
     n = soft.n_grains
     if kn == base.contact.kn:
@@ -741,16 +752,43 @@ def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Pa
     workdir = Path(tempfile.mkdtemp(prefix="dem_lammps_")) if workdir is None else Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     w = preset.bed.box_width
-    box = (-0.01, w + 2.0 * shake.amplitude + 0.01, -0.01, float(pos[:, 1].max()) + 0.25)
-    lammps.write_data(workdir / "bed.data", pos, rad, preset.bed.density, box, vel, omega)
+    top = float(soft.pos[:, 1].max())
+    box = (-0.01, w + 2.0 * shake.amplitude + 0.01, -0.01, top + 0.25)
+    all_pos, all_rad, all_vel, all_omega = pos, rad, vel, omega
+    rho: float | np.ndarray = preset.bed.density
+    types = None
+    infile = None
+    if intruder:
+        rec = soft.bodies[0]
+        members = slice(n, soft.n_particles)
+        k = rec.count
+        r_p = rec.body.particle_radius
+        all_pos = np.concatenate([pos, soft.pos[members]])
+        all_rad = np.concatenate([rad, soft.radius[members]])
+        all_vel = np.concatenate([vel, soft.vel[members]])
+        all_omega = np.concatenate([omega, soft.omega[members]])
+        rho = np.concatenate([np.full(n, preset.bed.density),
+                              np.full(k, rec.mass / k / (4.0 / 3.0 * math.pi * r_p**3))])
+        types = np.concatenate([np.full(n, lammps.GRAIN_TYPE), np.full(k, lammps.BODY_TYPE)])
+        spec = lammps.RigidBodySpec(rec.mass, (float(soft.bpos[0, 0]), float(soft.bpos[0, 1])), rec.inertia,
+                                    (float(soft.bvel[0, 0]), float(soft.bvel[0, 1])), float(soft.bomg[0]))
+        lammps.write_rigid_infile(workdir / "body.rigid", spec)
+        infile = "body.rigid"
+    lammps.write_data(workdir / "bed.data", all_pos, all_rad, rho, box, all_vel, all_omega, types)
     run = lammps.LammpsRun(n_steps, every, shake.amplitude, shake.frequency, w)
-    script = lammps.input_script("bed.data", preset.contact, preset.solver, run)
+    script = lammps.input_script("bed.data", preset.contact, preset.solver, run, rigid_infile=infile)
 
     warm_up(preset)
 
     def run_dem() -> tuple[Throughput, list]:
         sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad, vel)
         sim.omega[:n] = omega
+        if intruder:
+            rec = soft.bodies[0]
+            sim.add_body(rec.body, (float(soft.bpos[0, 0]), float(soft.bpos[0, 1])), rec.mass,
+                         float(soft.bang[0]))
+            sim.bvel[0] = soft.bvel[0]
+            sim.bomg[0] = soft.bomg[0]
         sim.refresh()
         sim.set_wall_motion(WiggleMotion(shake.amplitude, shake.frequency))
         ke = [(0, sim.kinetic_energy())]
@@ -761,7 +799,7 @@ def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Pa
 
         return time_steps(sim, n_steps, callback=record, every=every), ke
 
-    total_mass = float(np.sum(4.0 / 3.0 * math.pi * rad**3 * preset.bed.density))
+    total_mass = float(np.sum(4.0 / 3.0 * math.pi * all_rad**3 * rho))
     tp = res = res_c = ke = load_before = None
     for _ in range(rounds):  # alternate the engines; keep each one's fastest round
         tp_k, ke = run_dem()
@@ -772,13 +810,14 @@ def peer_lammps(kn: float, n_steps: int, cache: Path, seed: int = 0, workdir: Pa
             res, load_before = res_k, load_k
         if classic:
             rc = lammps.run(workdir / "classic", lammps.input_script(
-                "../bed.data", preset.contact, preset.solver, run, walls="classic"))
+                "../bed.data", preset.contact, preset.solver, run, walls="classic",
+                rigid_infile=None if infile is None else "../" + infile))
             res_c = rc if res_c is None or rc.loop_time < res_c.loop_time else res_c
     if not math.isclose(res.total_mass, total_mass, rel_tol=1e-9):
         raise RuntimeError(f"LAMMPS total mass {res.total_mass} != dem's {total_mass}")
-    ke_l = np.column_stack([res.thermo[:, 0], res.thermo[:, 1] + res.thermo[:, 2]])
+    ke_l = np.column_stack([res.thermo[:, 0], res.thermo[:, 1:].sum(axis=1)])
     return PeerResult(kn, n_steps, preset.solver.dt, tp, res, np.array(ke), ke_l, tp.rebuilds,
-                      load_before, res_c, preset.solver.skin)
+                      load_before, res_c, preset.solver.skin, intruder)
 
 
 # ------------------------------------------------------------------------------ report
@@ -790,19 +829,20 @@ def _print_peer(r: PeerResult) -> None:
     lm = r.lammps
     ke_d, ke_l, rel = r.ke_check()
     print(f"  peer LAMMPS, kn = {r.kn:g} N/m, dt = {r.dt:.3e} s, {r.n_steps} shaken steps (wiggle "
-          f"A(1 - cos wt), Gamma = 1, 5 Hz), {r.dem.n_grains} grains, no intruder, serial:")
+          f"A(1 - cos wt), Gamma = 1, 5 Hz), {r.dem.n_grains} grains, "
+          + ("No-ring intruder as a rigid body" if r.intruder else "no intruder") + ", serial:")
     print(f"    settings, both: velocity Verlet, the same dt, skin {r.skin * 1e3:g} mm, list rebuilt once "
           "any particle moved skin/2 (LAMMPS: neighbor SKIN bin, neigh_modify delay 0 every 1 check yes), "
           "solid-sphere inertia 2/5 m r^2, m_eff = m_i m_j/(m_i + m_j), walls m_eff = m_i; dem: Numba, "
           "1 thread; LAMMPS: 1 MPI rank, OMP_NUM_THREADS=1, no suffix")
     print(f"    dem    {r.dem.grain_steps_per_s:10.3e} grain-steps/s  ({r.dem.wall:.2f} s, "
           f"{r.dem_rebuilds} neighbour rebuilds)  [{r.dem.load}]")
-    print(f"    LAMMPS {lm.grain_steps_per_s:10.3e} grain-steps/s  ({lm.loop_time:.2f} s, "
+    print(f"    LAMMPS {r.lammps_gsps(lm):10.3e} grain-steps/s  ({lm.loop_time:.2f} s, "
           f"{lm.neighbor_builds} neighbour builds; " + ", ".join(
               f"{k} {v:.2f} s" for k, v in lm.breakdown.items() if v > 0.005) + f")  [{r.load_before}]")
     if r.lammps_classic is not None:
         lc = r.lammps_classic
-        print(f"    LAMMPS {lc.grain_steps_per_s:10.3e} grain-steps/s with the classic wall fix "
+        print(f"    LAMMPS {r.lammps_gsps(lc):10.3e} grain-steps/s with the classic wall fix "
               f"(timing only; {lc.loop_time:.2f} s)")
     print(f"    ratio dem/LAMMPS = {r.ratio:.2f} (same physics)"
           + (f", {r.ratio_classic:.2f} against classic walls" if r.lammps_classic is not None else ""))
@@ -829,6 +869,8 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")
     ap.add_argument("--peer-steps", type=int, default=None, help="steps for --peer at kn = 1.2e4")
     ap.add_argument("--peer-stiff-steps", type=int, default=None, help="steps for --peer at kn = 1.2e7")
+    ap.add_argument("--peer-intruder", action="store_true",
+                    help="--peer also with the No-ring intruder (LAMMPS fix rigid), at the bed's kn")
     ap.add_argument("--rounds", type=int, default=1,
                     help="alternate dem and LAMMPS this many times, keep each one's best (--peer)")
     ap.add_argument("--no-eval", action="store_true", help="skip the design evaluations")
@@ -902,6 +944,9 @@ def main(argv: list[str] | None = None) -> int:
         stiff = a.peer_stiff_steps or (500 if quick else 5000)
         for kn, steps in ((preset.contact.kn, soft), (1.2e7, stiff)):
             _print_peer(peer_lammps(kn, steps, a.cache, rounds=a.rounds, base=preset))
+        if a.peer_intruder:
+            _print_peer(peer_lammps(preset.contact.kn, soft, a.cache, rounds=a.rounds, base=preset,
+                                    intruder=True))
     print(f"  peak memory (RSS): {_mib(peak_rss_bytes())}")
     return 0
 

@@ -55,6 +55,9 @@ from .params import G_EARTH, ContactParams, SolverParams
 GRAIN_TYPE = 1
 """LAMMPS atom type of the grains."""
 
+BODY_TYPE = 2
+"""LAMMPS atom type of the rigid intruder's surface particles."""
+
 
 def lammps_binary() -> Path | None:
     """Path of the raw LAMMPS executable shipped by PyPI ``lammps``, or None if not installed."""
@@ -80,19 +83,22 @@ def _f(x: float) -> str:
     return repr(float(x))
 
 
-def write_data(path: str | os.PathLike, pos: np.ndarray, radius: np.ndarray, density: float,
-               box: tuple[float, float, float, float], vel: np.ndarray | None = None,
-               omega: np.ndarray | None = None) -> Path:
-    """Write grains as a LAMMPS ``atom_style sphere`` data file (2d: z = 0).
+def write_data(path: str | os.PathLike, pos: np.ndarray, radius: np.ndarray,
+               density: float | np.ndarray, box: tuple[float, float, float, float],
+               vel: np.ndarray | None = None, omega: np.ndarray | None = None,
+               types: np.ndarray | None = None) -> Path:
+    """Write particles as a LAMMPS ``atom_style sphere`` data file (2d: z = 0).
 
     Args:
         path: output file.
         pos: (n, 2) centres in dem's (x, z), m; written as LAMMPS (x, y).
         radius: (n,) radii, m (written as diameters).
-        density: grain material density, kg/m^3 (LAMMPS: ``m = 4/3 pi r^3 rho``).
+        density: material density, kg/m^3, one for all or (n,) (LAMMPS: ``m = 4/3 pi r^3 rho``).
         box: (xlo, xhi, ylo, yhi) of the simulation box, m; it must contain every grain.
         vel: optional (n, 2) velocities, m/s.
         omega: optional (n,) rotation rates about the normal axis, rad/s (LAMMPS omega_z).
+        types: optional (n,) atom types (default all :data:`GRAIN_TYPE`; bodies use
+            :data:`BODY_TYPE`).
 
     Returns:
         The path written.
@@ -102,17 +108,21 @@ def write_data(path: str | os.PathLike, pos: np.ndarray, radius: np.ndarray, den
     n = len(pos)
     if pos.shape != (n, 2) or radius.shape != (n,):
         raise ValueError(f"pos must be (n, 2) and radius (n,), got {pos.shape}, {radius.shape}")
-    if not density > 0:
-        raise ValueError(f"density = {density} must be > 0")
+    rho = np.broadcast_to(np.asarray(density, dtype=float), (n,))
+    if not (rho > 0).all():
+        raise ValueError(f"density must be > 0, got min {rho.min(initial=1.0)}")
+    typ = np.full(n, GRAIN_TYPE) if types is None else np.asarray(types, dtype=int)
+    if typ.shape != (n,) or typ.min(initial=1) < 1:
+        raise ValueError("types must be (n,) integers >= 1")
     xlo, xhi, ylo, yhi = box
     if (pos[:, 0].min(initial=xlo) < xlo or pos[:, 0].max(initial=xhi) > xhi
             or pos[:, 1].min(initial=ylo) < ylo or pos[:, 1].max(initial=yhi) > yhi):
         raise ValueError(f"box {box} does not contain every grain")
     lines = ["LAMMPS data file written by dem.lammps (quasi-2D bed; dem x-z = LAMMPS x-y)", "",
-             f"{n} atoms", "1 atom types", "",
-             f"{_f(xlo)} {_f(xhi)} xlo xhi", f"{_f(ylo)} {_f(yhi)} ylo yhi", "-0.5 0.5 zlo zhi", "",
+             f"{n} atoms", f"{max(int(typ.max(initial=1)), BODY_TYPE)} atom types", "",
+             f"{_f(xlo)} {_f(xhi)} xlo xhi", f"{_f(ylo)} {_f(yhi)} ylo yhi", "-0.005 0.005 zlo zhi", "",
              "Atoms # sphere", ""]
-    lines += [f"{k + 1} {GRAIN_TYPE} {_f(2.0 * radius[k])} {_f(density)} {_f(pos[k, 0])} {_f(pos[k, 1])} 0.0"
+    lines += [f"{k + 1} {typ[k]} {_f(2.0 * radius[k])} {_f(rho[k])} {_f(pos[k, 0])} {_f(pos[k, 1])} 0.0"
               for k in range(n)]
     if vel is not None or omega is not None:
         v = np.zeros((n, 2)) if vel is None else np.asarray(vel, dtype=float)
@@ -152,6 +162,39 @@ def read_data(path: str | os.PathLike) -> dict[str, np.ndarray]:
             "box": (*box["x"], *box["y"])}
 
 
+@dataclass(frozen=True)
+class RigidBodySpec:
+    """A rigid intruder for ``fix rigid ... infile`` (its surface particles are type 2 atoms).
+
+    Attributes:
+        mass: total mass, kg (dem's body mass; also each member's share for gravity).
+        com: centre of mass (x, y), m.
+        inertia: moment of inertia about the normal axis through the centre of mass, kg m^2.
+        velocity: centre-of-mass velocity (vx, vy), m/s.
+        omega: rotation rate about the normal axis, rad/s.
+    """
+
+    mass: float
+    com: tuple[float, float]
+    inertia: float
+    velocity: tuple[float, float] = (0.0, 0.0)
+    omega: float = 0.0
+
+
+def write_rigid_infile(path: str | os.PathLike, body: RigidBodySpec) -> Path:
+    """The ``fix rigid`` infile: mass, centre of mass, inertia tensor, velocity, angular momentum.
+
+    The in-plane body rotates about z only (``fix enforce2d``), so ``ixx = iyy = izz = I``
+    (only ``izz`` matters) and the angular momentum is ``(0, 0, I omega)``.
+    """
+    i = body.inertia
+    vals = [body.mass, body.com[0], body.com[1], 0.0, i, i, i, 0.0, 0.0, 0.0,
+            body.velocity[0], body.velocity[1], 0.0, 0.0, 0.0, i * body.omega]
+    path = Path(path)
+    path.write_text("# rigid intruder written by dem.lammps\n1\n1 " + " ".join(map(_f, vals)) + " 0 0 0\n")
+    return path
+
+
 # ------------------------------------------------------------------------------ input script
 @dataclass(frozen=True)
 class LammpsRun:
@@ -189,7 +232,7 @@ classic wall does not drag grains tangentially, see the module docstring)."""
 
 
 def input_script(data_file: str, contact: ContactParams, solver: SolverParams, run: LammpsRun,
-                 walls: str = "granular") -> str:
+                 walls: str = "granular", rigid_infile: str | None = None) -> str:
     """The LAMMPS input script for the shaken bed (see the module docstring for the mapping).
 
     Args:
@@ -198,6 +241,9 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
         solver: dt, skin, gravity.
         run: steps, thermo interval, wiggle.
         walls: one of :data:`WALL_MODELS`.
+        rigid_infile: if given, the type-2 atoms form one ``fix rigid`` body read from this
+            infile (:func:`write_rigid_infile`); pairs inside it are excluded, and grains
+            touching it see its total mass (LAMMPS uses the body mass in m_eff, as dem does).
     """
     if walls not in WALL_MODELS:
         raise ValueError(f"walls = {walls!r}; allowed: {', '.join(WALL_MODELS)}")
@@ -213,7 +259,9 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
         wall = ("hooke/history " + " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu_wall)))
                 + " 1 limit_damping")
     wiggle = f"wiggle x {_f(run.amplitude)} {_f(1.0 / run.frequency)}"
-    return "\n".join([
+    body = rigid_infile is not None
+    movers = "all" if body else "grains"
+    lines = [
         "# shaken quasi-2D granular bed, written by dem.lammps",
         "units si",
         "dimension 2",
@@ -224,24 +272,36 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
         "variable total_mass equal mass(all)",
         'print "DEM_TOTAL_MASS ${total_mass}"',
         "group grains type 1",
+        "group intruder type 2",
         f"neighbor {_f(solver.skin)} bin",
-        "neigh_modify delay 0 every 1 check yes",
+        "neigh_modify delay 0 every 1 check yes" + (" exclude type 2 2" if body else ""),
         f"pair_style gran/hooke/history {pair} limit_damping",
         "pair_coeff * *",
         f"timestep {_f(solver.dt)}",
-        f"fix grav grains gravity {_f(g)} vector 0 -1 0",
+        f"fix grav {movers} gravity {_f(g)} vector 0 -1 0",
         "fix integrate grains nve/sphere",
-        f"fix sides grains wall/gran {wall} xplane 0.0 {_f(run.box_width)} {wiggle}",
-        f"fix floor grains wall/gran {wall} yplane 0.0 NULL {wiggle}",
-        "fix plane grains enforce2d",
+    ]
+    if body:
+        lines.append(f"fix body intruder rigid single infile {rigid_infile}")
+    lines += [
+        f"fix sides {movers} wall/gran {wall} xplane 0.0 {_f(run.box_width)} {wiggle}",
+        f"fix floor {movers} wall/gran {wall} yplane 0.0 NULL {wiggle}",
+        f"fix plane {movers} enforce2d",
         "compute ke grains ke",
         "compute rke grains erotate/sphere",
-        "thermo_style custom step c_ke c_rke",
+    ]
+    cols = "c_ke c_rke"
+    if body:
+        lines += ["compute kb intruder ke/rigid body", "compute rb intruder erotate/rigid body"]
+        cols += " c_kb c_rb"
+    lines += [
+        f"thermo_style custom step {cols}",
         "thermo_modify norm no flush yes format float %.12g",
         f"thermo {run.thermo_every}",
         f"run {run.n_steps}",
         "",
-    ])
+    ]
+    return "\n".join(lines)
 
 
 # ------------------------------------------------------------------------------ running
@@ -253,7 +313,8 @@ class LammpsResult:
         loop_time: wall seconds of the run loop (LAMMPS "Loop time"), s.
         n_steps: steps run.
         n_atoms: atoms.
-        thermo: (k, 3) rows of (step, translational KE J, rotational KE J).
+        thermo: (k, 3) rows of (step, grain translational KE J, grain rotational KE J), or
+            (k, 5) with the rigid body's translational and rotational KE appended.
         breakdown: seconds per section of the "MPI task timing breakdown" (Pair, Neigh, ...).
         neighbor_builds: number of neighbour list builds ("Neighbor list builds").
         total_mass: ``mass(all)`` as LAMMPS computed it, kg.
@@ -283,11 +344,14 @@ def parse_log(text: str) -> LammpsResult:
     loop_time, n_steps, n_atoms = float(m.group(1)), int(m.group(3)), int(m.group(4))
     rows = []
     lines = text.splitlines()
+    width = 3
     for k, line in enumerate(lines):
-        if line.split()[:3] == ["Step", "c_ke", "c_rke"]:
+        head = line.split()
+        if head[:3] == ["Step", "c_ke", "c_rke"]:
+            width = len(head)
             for row in lines[k + 1:]:
                 parts = row.split()
-                if len(parts) != 3 or not re.match(r"^\d+$", parts[0]):
+                if len(parts) != width or not re.match(r"^\d+$", parts[0]):
                     break
                 rows.append([float(v) for v in parts])
     breakdown = {}
@@ -297,7 +361,7 @@ def parse_log(text: str) -> LammpsResult:
             breakdown[name] = float(b.group(1))
     nb = re.search(r"Neighbor list builds = (\d+)", text)
     tm = re.search(r"^DEM_TOTAL_MASS (\S+)", text, re.M)
-    return LammpsResult(loop_time, n_steps, n_atoms, np.array(rows).reshape(-1, 3), breakdown,
+    return LammpsResult(loop_time, n_steps, n_atoms, np.array(rows).reshape(-1, width), breakdown,
                         int(nb.group(1)) if nb else -1, float(tm.group(1)) if tm else math.nan, text)
 
 

@@ -194,9 +194,25 @@ def test_bench_quick_smoke(tmp_path):
 
 @pytest.mark.skipif(L.lammps_binary() is None, reason="LAMMPS not installed (extra [bench])")
 def test_bench_quick_peer_lammps(tmp_path, capsys):
-    assert bench.main(["--quick", "--no-eval", "--no-profile", "--peer", "lammps",
+    assert bench.main(["--quick", "--no-eval", "--no-profile", "--peer", "lammps", "--peer-intruder",
                        "--peer-steps", "1000", "--peer-stiff-steps", "200", "--cache", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     ratios = [float(v) for v in re.findall(r"ratio dem/LAMMPS = ([\d.]+) \(same physics\)", out)]
-    assert len(ratios) == 2 and all(r > 0 for r in ratios)
-    assert out.count("): agree") == 2, out
+    assert len(ratios) == 3 and all(r > 0 for r in ratios)
+    assert out.count("): agree") == 3, out
+    assert "No-ring intruder as a rigid body" in out
+
+
+def test_rigid_infile_and_script(tmp_path, small_bed):
+    p, _, _ = small_bed
+    spec = L.RigidBodySpec(0.05, (0.05, 0.03), 2e-5, (0.1, -0.2), 3.0)
+    text = L.write_rigid_infile(tmp_path / "body.rigid", spec).read_text().splitlines()
+    assert text[1] == "1"
+    vals = [float(v) for v in text[2].split()]
+    assert vals[:4] == [1, 0.05, 0.05, 0.03] and vals[7] == 2e-5      # id, mass, xcm, ycm, izz
+    assert vals[11:13] == [0.1, -0.2] and vals[16] == 2e-5 * 3.0       # velocity, L_z = I omega
+    run = L.LammpsRun(10, 5, p.shake.amplitude, p.shake.frequency, p.bed.box_width)
+    script = L.input_script("bed.data", p.contact, p.solver, run, rigid_infile="body.rigid")
+    assert "fix body intruder rigid single infile body.rigid" in script
+    assert "exclude type 2 2" in script
+    assert re.search(r"^thermo_style custom step c_ke c_rke c_kb c_rb$", script, re.M)
