@@ -304,9 +304,16 @@ class ResultsStore:
 # evaluation pool
 # --------------------------------------------------------------------------------------------
 def limit_threads() -> None:
-    """Give this process one Numba, torch and BLAS thread (worker initialiser)."""
+    """Give this process one Numba, torch and BLAS thread (worker initialiser).
+
+    ``NUMBA_NUM_THREADS`` is only set while Numba is not imported yet: Numba re-reads it at
+    every compilation and refuses a value that differs from the thread pool it launched
+    (which happens when a spawned worker re-imports a main module that imports ``dem``).
+    Otherwise ``numba.set_num_threads(1)`` limits the pool without touching the variable.
+    """
     for var in THREAD_VARS:
-        os.environ[var] = "1"
+        if var != "NUMBA_NUM_THREADS" or "numba" not in sys.modules:
+            os.environ[var] = "1"
     if "numba" in sys.modules:
         try:
             sys.modules["numba"].set_num_threads(1)
@@ -455,9 +462,12 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
 
     Returns:
         ``Result.to_dict()`` plus ``reward``, ``status``, ``eval_wall_s``, ``host``, ``pid``;
-        a simulation that raises gives ``status="failed"`` and the error text, not an exception.
+        a simulation the engine refuses (``dem.DemError``: unstable, settling timeout; or a
+        ``ValueError`` for an invalid design) gives ``status="failed"`` and the error text;
+        any other exception (a bug, a broken install) propagates and stops the study.
     """
     t0 = time.perf_counter()
+    import dem
     import shake_env
 
     task = dict(task)
@@ -478,7 +488,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
             from shake_env.plots import save_series
 
             save_series(res, series_dir)
-    except Exception as exc:  # the study goes on; the row says what failed
+    except (dem.DemError, ValueError) as exc:  # the engine refused the run: the row says why
         row = design_fields(design)
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None)
     for key in ("scenario", "seed", "preset"):
@@ -606,12 +616,13 @@ class Evaluator:
     def _progress(self, n: int = 1) -> None:
         if not self.config.progress:
             return
-        if self._bar is None:
+        if self._bar is None:  # opened when the first simulation is submitted, so ETA counts from there
             from tqdm.auto import tqdm
 
             self._bar = tqdm(total=self._bar_total, desc=self._desc, unit="sim", dynamic_ncols=True,
                              initial=self._bar_initial, smoothing=0.1)
-        self._bar.update(n)
+        if n:
+            self._bar.update(n)
 
     def eval_ids(self, cand: Candidate) -> list[str]:
         """The ``eval_id`` of each of the candidate's simulations."""
@@ -637,6 +648,7 @@ class Evaluator:
             for seed, eid in zip(self.config.bed_seeds, self.eval_ids(cand), strict=True):
                 row = self.store.get(eid)
                 if row is None:
+                    self._progress(0)
                     futs.append(self.pool.submit(evaluate_task, self._task(cand, seed)))
                 else:
                     self._check_resumed(cand, row)

@@ -7,6 +7,7 @@ import signal
 import subprocess
 import sys
 import time
+from pathlib import Path
 
 import pytest
 
@@ -30,8 +31,11 @@ def test_dask_local_cluster(tiny, tmp_path):
 
 def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path):
     out = tmp_path / "study"
-    cmd = [sys.executable, "-m", "shake_env.cli", "optimize", "--method", "random", "--preset", "tiny",
-           "--budget", "3", "--seed", "5", "--workers", "0", "--no-references", "--no-plots", "--no-progress",
+    # the console script with a spawn pool: its workers re-import a main module that imports numba
+    script = Path(sys.executable).with_name("shake-env")
+    prog = [str(script)] if script.exists() else [sys.executable, "-m", "shake_env.cli"]
+    cmd = [*prog, "optimize", "--method", "random", "--preset", "tiny", "--budget", "3", "--seed", "5",
+           "--workers", "1", "--no-references", "--no-plots", "--no-progress",
            "--out", str(out), "--cache-dir", bed_cache]
     proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     results = out / "results.csv"
@@ -46,7 +50,7 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     assert proc.returncode == 130, err
     assert "resume" in err
     done = ResultsStore(results).rows
-    assert 1 <= len(done) < 3 and all(r["status"] in ("ok", "failed") for r in done)
+    assert 1 <= len(done) < 3 and all(r["status"] == "ok" for r in done), done
     result = run_study(tiny("random", budget=3, seed=5, out=str(out), plots=False))
     rows = ResultsStore(results).rows
     assert len(rows) == 3 and rows[: len(done)] == done  # finished rows kept, not recomputed
