@@ -219,8 +219,10 @@ class ResultsStore:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         self._rows: list[dict[str, Any]] = []
+        self._index: dict[str, dict[str, Any]] = {}
         self._header: list[str] = []
         self._load()
+        self._index = {r["eval_id"]: r for r in self._rows}
 
     def _load(self) -> None:
         if not self.path.exists() or self.path.stat().st_size == 0:
@@ -269,18 +271,18 @@ class ResultsStore:
 
     def get(self, eval_id: str) -> dict[str, Any] | None:
         """The stored row with this ``eval_id`` (None when not finished)."""
-        for r in self._rows:
-            if r["eval_id"] == eval_id:
-                return r
-        return None
+        return self._index.get(eval_id)
 
     def append(self, row: dict[str, Any]) -> None:
         """Store one finished evaluation now (flush + fsync). ``row["eval_id"]`` is required."""
         if "eval_id" not in row:
             raise ValueError("a results row needs an 'eval_id'")
         row = {k: _parse(_format(v)) for k, v in row.items()}  # what a reload would give
+        if row["eval_id"] in self._index:
+            raise ValueError(f"eval_id {row['eval_id']!r} is already in {self.path}")
         new_keys = [k for k in row if k not in self._header]
         self._rows.append(row)
+        self._index[row["eval_id"]] = row
         if new_keys:
             header = (["eval_id"] if not self._header else self._header) + [k for k in new_keys
                                                                              if k != "eval_id"]

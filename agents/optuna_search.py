@@ -8,6 +8,11 @@ The action box [-1, 1]^k is exposed to Optuna as k float parameters ``a0 .. a{k-
   ``objectives`` (default |final tilt| in degrees and final sink in mm). Its result's
   ``pareto`` lists the non-dominated designs.
 
+With several workers, TPE's proposals depend on the order in which evaluations finish, so
+two runs with the same seed agree only with ``workers=0``/``1``; NSGA-II proposes a whole
+generation from the previous one and is less sensitive. Either way the results file and the
+SQLite storage make resuming exact.
+
 Resuming: the study lives in ``<out>/optuna.db`` (SQLite, ``load_if_exists=True``). Trials left
 RUNNING by an interrupt are evaluated again under the same trial number (rows already in the
 results file are reused), then told. A simulation that raises makes its trial FAIL, which

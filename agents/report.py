@@ -65,6 +65,9 @@ def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]]
         rows.append({**s, "name": f"#{k + 1} {s['candidate_id']}"})
     for s in refs:
         rows.append({**s, "name": REF_NAMES.get(s["candidate_id"], s["candidate_id"])})
+    for r in rows:
+        if not r.get("ok"):
+            r["reward"] = "failed (see results.csv)"
     metric_cols = []
     for key in dict.fromkeys(("final_tilt_deg", "max_tilt_deg", "final_sink_mm", *objectives)):
         metric_cols.append(key)

@@ -42,9 +42,10 @@ def test_method_end_to_end(tiny, method, kw):
 
 
 def test_random_with_references_table_and_plots(tiny):
-    config = tiny("random", budget=2, references=True)
+    config = tiny("random", budget=2, references=True, rerun_best=True)
     result = run_study(config)
     _check_study(result, config)
+    assert result.recording is not None and result.recording.stat().st_size > 0  # best design's run
     assert [s.candidate.candidate_id for s in result.references] == ["ref-no_ring", "ref-ring"]
     assert "No-ring" in result.table and "Ring" in result.table
     assert {p.name for p in result.figures} == {"trace.png", "pareto.png"}

@@ -20,11 +20,12 @@ def test_dask_local_cluster(tiny, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   local_directory=str(tmp_path / "dask")) as cluster, \
             distributed.Client(cluster) as client:
-        config = tiny("random", budget=2)
-        result = run_study(config, client=client)
+        result = run_study(tiny("random", budget=2), client=client)
+        # the CLI's path (--scheduler tcp://...), resuming the same study with one more design
+        result = run_study(tiny("random", budget=3, scheduler=cluster.scheduler_address))
         worker_pids = set(client.run(os.getpid).values())
     rows = ResultsStore(result.results_path).rows
-    assert len(rows) == 2 and all(r["status"] in ("ok", "failed") for r in rows)
+    assert len(rows) == 3 and all(r["status"] in ("ok", "failed") for r in rows)
     assert all(r["status"] == "ok" or "Simulation" in r["error"] for r in rows)
     assert {r["pid"] for r in rows} <= worker_pids  # evaluated on the cluster, not here
 
