@@ -20,7 +20,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="One-step episodes: the agent proposes a design (action in [-1, 1]^k), the "
                     "env simulates it and rewards little tilt and sinking.")
     p.add_argument("--algo", required=True, choices=["ppo", "sac"])
-    p.add_argument("--timesteps", type=int, default=64, help="simulations to train on (default 64)")
+    p.add_argument("--timesteps", "--budget", dest="timesteps", type=int, default=64,
+                   help="simulations to train on (default 64)")
     add_common(p)
     p.add_argument("--n-steps", type=int, default=8, help="PPO steps per env per rollout (default 8)")
     p.add_argument("--batch-size", type=int, default=16, help="minibatch size (default 16)")

@@ -87,3 +87,23 @@ def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeyp
     calls.clear()
     run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
     assert calls == []  # a finished study runs nothing
+
+
+def test_optuna_resume_reevaluates_interrupted_trial_and_extends(tiny, monkeypatch):
+    import optuna
+
+    import agents.common as common
+
+    first = run_study(tiny("tpe", budget=2))
+    storage = f"sqlite:///{(first.out_dir / 'optuna.db').resolve()}"
+    ostudy = optuna.load_study(study_name="tpe", storage=storage)
+    dists = {f"a{i}": optuna.distributions.FloatDistribution(-1.0, 1.0) for i in range(5)}
+    stale = ostudy.ask(dists)  # a trial an interrupt left RUNNING, its simulation never stored
+    calls = []
+    real = common.evaluate_task
+    monkeypatch.setattr(common, "evaluate_task", lambda task: calls.append(task["eval_id"]) or real(task))
+    resumed = run_study(tiny("tpe", budget=3))
+    assert calls == [f"tpe-t{stale.number:04d}/s0"]  # the stale trial ran under its own number, nothing else
+    states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
+    assert len(states) == 3 and all(s.is_finished() for s in states)
+    assert [s.candidate.candidate_id for s in resumed.scores] == ["tpe-t0000", "tpe-t0001", "tpe-t0002"]
