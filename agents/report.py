@@ -93,6 +93,9 @@ def plot_trace(scores: Sequence[Score], refs: Sequence[Score], path: Path, title
     x = np.arange(1, len(loss) + 1)
     ok = np.isfinite(loss)
     ax.plot(x[ok], loss[ok], "o", ms=4, alpha=0.6, label="candidate")
+    if (~ok).any():  # runs the engine refused, drawn at the top of the axis
+        top = float(np.max(loss[ok])) if ok.any() else 1.0
+        ax.plot(x[~ok], np.full((~ok).sum(), top), "x", color="tab:gray", label="failed run")
     if ok.any():
         best = np.minimum.accumulate(np.where(ok, loss, np.inf))
         ax.step(x[np.isfinite(best)], best[np.isfinite(best)], where="post", color="k", label="best so far")
