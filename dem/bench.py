@@ -851,10 +851,27 @@ def _print_peer(r: PeerResult) -> None:
           f"LAMMPS {ke_l:.6e} J, relative difference {rel:.2e} (tolerance {KE_TOLERANCE:g}): {ok}")
 
 
+def _positive_int(text: str) -> int:
+    """Argparse type: an integer >= 1."""
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v} is outside the allowed range [1, inf)")
+    return v
+
+
+def _int_list(text: str) -> list[int]:
+    """Argparse type: comma-separated integers >= 1 (``"1,2"``)."""
+    return [_positive_int(t) for t in text.split(",") if t.strip()]
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point (``python -m dem.bench --help``)."""
     ap = argparse.ArgumentParser(prog="python -m dem.bench", description=__doc__.split("\n\n")[0])
-    ap.add_argument("--steps", type=int, default=None, help="shaken steps timed (default 20000; quick 2000)")
+    ap.add_argument("--steps", type=_positive_int, default=None,
+                    help="shaken steps timed (default 20000; quick 2000)")
     ap.add_argument("--quick", action="store_true", help="the tiny preset's bed, few steps, tiny evaluation")
     ap.add_argument("--cache", type=Path, default=DEFAULT_CACHE, help="settled-bed cache folder")
     ap.add_argument("--skip", type=float, default=None,
@@ -862,16 +879,21 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--presets", action="store_true",
                     help="also per preset: evaluation wall time and largest overlap at Gamma = 1.5")
     ap.add_argument("--scaling", action="store_true", help="throughput at N = 1000 ... 64000")
-    ap.add_argument("--scaling-n", default="1000,4000,16000,64000", help="grain counts for --scaling")
-    ap.add_argument("--workers", default=None, help="e.g. 1,2: evaluations/hour with spawn workers")
-    ap.add_argument("--workers-preset", default="tiny", help="preset for --workers (tiny or fast)")
-    ap.add_argument("--evals-per-worker", type=int, default=2, help="evaluations per worker for --workers")
+    ap.add_argument("--scaling-n", type=_int_list, default=[1000, 4000, 16000, 64000],
+                    help="grain counts for --scaling")
+    ap.add_argument("--workers", type=_int_list, default=None,
+                    help="e.g. 1,2: evaluations/hour with spawn workers")
+    ap.add_argument("--workers-preset", default="tiny", choices=["tiny", "fast", "paper"],
+                    help="preset for --workers")
+    ap.add_argument("--evals-per-worker", type=_positive_int, default=2,
+                    help="evaluations per worker for --workers")
     ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")
-    ap.add_argument("--peer-steps", type=int, default=None, help="steps for --peer at kn = 1.2e4")
-    ap.add_argument("--peer-stiff-steps", type=int, default=None, help="steps for --peer at kn = 1.2e7")
+    ap.add_argument("--peer-steps", type=_positive_int, default=None, help="steps for --peer at kn = 1.2e4")
+    ap.add_argument("--peer-stiff-steps", type=_positive_int, default=None,
+                    help="steps for --peer at kn = 1.2e7")
     ap.add_argument("--peer-intruder", action="store_true",
                     help="--peer also with the No-ring intruder (LAMMPS fix rigid), at the bed's kn")
-    ap.add_argument("--rounds", type=int, default=1,
+    ap.add_argument("--rounds", type=_positive_int, default=1,
                     help="alternate dem and LAMMPS this many times, keep each one's best (--peer)")
     ap.add_argument("--no-eval", action="store_true", help="skip the design evaluations")
     ap.add_argument("--no-profile", action="store_true", help="skip the step profile")
@@ -925,7 +947,7 @@ def main(argv: list[str] | None = None) -> int:
         print("  scaling (beds cut from side-by-side copies of the settled bed, shaken with the wiggle law):")
         base = None
         settled = cached_bed(preset, 0, a.cache)
-        for n in [int(v) for v in a.scaling_n.split(",")]:
+        for n in a.scaling_n:
             steps = (200 if quick else 1000) if a.steps is None else n_steps
             tpn, nbytes, pairs = scaling_point(settled, n, steps, relax_steps=200 if quick else 2000)
             cost = tpn.wall / (n * tpn.n_steps)
@@ -935,7 +957,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {pairs:.2f} pairs/grain, "
                   f"best of 5 x {tpn.n_steps} steps, {tpn.rebuilds} rebuilds in all  [{tpn.load}]")
     if a.workers:
-        for w in [int(v) for v in a.workers.split(",")]:
+        for w in a.workers:
             per_h, wall = evaluations_per_hour(a.workers_preset, w, a.evals_per_worker * w, a.cache)
             print(f"  {a.workers_preset} evaluations with {w} spawn worker(s): {per_h:.0f} per hour "
                   f"({a.evals_per_worker * w} in {wall:.1f} s)  [{load_avg()}]")
