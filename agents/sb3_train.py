@@ -11,7 +11,8 @@ defaults (ECOSYSTEM.md section 4):
 - SB3's logger writes CSV into ``<out>/logs`` (``SB3_LOGDIR`` is set too, so no empty
   ``SB3-<time>`` folders appear in the temp dir);
 - every finished episode is appended at once to ``<out>/results.csv`` (the schema of
-  :mod:`agents.common`, ``method = <algo>-train``), so an interrupted run loses no simulation.
+  :mod:`agents.common`, ``method = <algo>-train``), so an interrupted run loses no simulation;
+  a checkpoint after every rollout lets the same command resume the training.
 
 After training the model is saved to ``<out>/model.zip`` and the learned (deterministic) design
 is evaluated on ``eval_seeds`` next to No-ring and Ring (``<out>/eval/``).
@@ -35,6 +36,7 @@ from .common import (
     StudyConfig,
     StudyResult,
     _flatten,
+    check_study_folder,
     design_from_action,
     limit_threads,
     package_version,
@@ -151,7 +153,7 @@ def build_model(config: TrainConfig, venv):
 class _ResultsCallback:
     """SB3 callback: append every finished episode to the results file; tqdm progress."""
 
-    def __new__(cls, store: ResultsStore, config: TrainConfig):
+    def __new__(cls, store: ResultsStore, config: TrainConfig, ckpt: Path, buffer: Path):
         from stable_baselines3.common.callbacks import BaseCallback
 
         class ResultsCallback(BaseCallback):
@@ -163,7 +165,13 @@ class _ResultsCallback:
                 if config.progress:
                     from tqdm.auto import tqdm
 
-                    self.bar = tqdm(total=config.total_timesteps, desc=f"train {config.algo}", unit="sim")
+                    self.bar = tqdm(total=config.total_timesteps, initial=self.num_timesteps,
+                                    desc=f"train {config.algo}", unit="sim")
+
+            def _on_rollout_end(self) -> None:  # checkpoint: an interrupt loses one rollout at most
+                self.model.save(ckpt)
+                if config.algo == "sac":
+                    self.model.save_replay_buffer(buffer)
 
             def _on_step(self) -> bool:
                 infos, dones = self.locals.get("infos", []), self.locals.get("dones", [])
@@ -172,8 +180,10 @@ class _ResultsCallback:
                 for i, (info, done) in enumerate(zip(infos, dones, strict=False)):
                     if not done:
                         continue
-                    row = {"eval_id": f"{config.algo}-train-{self.num_timesteps:06d}-e{i}",
-                           "candidate_id": f"{config.algo}-train-{self.num_timesteps:06d}-e{i}",
+                    eid, k = f"{config.algo}-train-{self.num_timesteps:06d}-e{i}", 1
+                    while store.get(eid) is not None:  # steps re-run after a resume keep both rows
+                        eid, k = f"{config.algo}-train-{self.num_timesteps:06d}-e{i}-r{k}", k + 1
+                    row = {"eval_id": eid, "candidate_id": eid,
                            "method": f"{config.algo}-train", "status": "ok"}
                     row.update({k: v for k, v in _flatten(dict(info)).items()
                                 if isinstance(v, (int, float, str, bool, np.number)) and k != "episode"})
@@ -241,19 +251,41 @@ def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> Stud
         return study.finish()
 
 
+TRAIN_IDENTITY = ("algo", "preset", "scenario", "seed", "n_steps", "batch_size", "n_epochs",
+                  "learning_starts", "learning_rate", "env_kwargs")
+
+
 def train(config: TrainConfig):
-    """Train PPO or SAC, save ``<out>/model.zip``, and return the model."""
+    """Train PPO or SAC, save ``<out>/model.zip``, and return the model.
+
+    Resumable: a checkpoint (``<out>/checkpoint.zip``, plus SAC's replay buffer) is written
+    after every rollout; running the same command again loads it and trains only the
+    remaining ``total_timesteps - model.num_timesteps`` steps. A folder trained with other
+    settings (``TRAIN_IDENTITY``) is refused.
+    """
+    from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.logger import configure
 
     out = config.out_dir
-    out.mkdir(parents=True, exist_ok=True)
+    d = asdict(config)
+    check_study_folder(out, {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in TRAIN_IDENTITY})
     os.environ.setdefault("SB3_LOGDIR", str((out / "logs").resolve()))
     store = ResultsStore(out / "results.csv")
+    ckpt, buffer = out / "checkpoint.zip", out / "replay_buffer.pkl"
     venv = make_vec_env(config)
     try:
-        model = build_model(config, venv)
+        if ckpt.exists():
+            model = {"ppo": PPO, "sac": SAC}[config.algo].load(ckpt, env=venv, device="cpu")
+            if config.algo == "sac" and buffer.exists():
+                model.load_replay_buffer(buffer)
+            venv.seed(config.seed + model.num_timesteps)  # fresh episodes, not a replay of the first ones
+        else:
+            model = build_model(config, venv)
         model.set_logger(configure(str(out / "logs"), ["csv"]))
-        model.learn(total_timesteps=config.total_timesteps, callback=_ResultsCallback(store, config))
+        remaining = config.total_timesteps - model.num_timesteps
+        if remaining > 0:
+            model.learn(total_timesteps=remaining, callback=_ResultsCallback(store, config, ckpt, buffer),
+                        reset_num_timesteps=False)
     finally:
         venv.close()
     save_model(model, out / "model.zip", config)

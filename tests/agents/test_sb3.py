@@ -26,3 +26,14 @@ def test_policy_trains_saves_loads_and_acts(bed_cache, tmp_path, algo, kw):
     b = policy_action(loaded, config)
     assert a.shape == (5,) and np.all(np.abs(a) <= 1.0)
     np.testing.assert_array_equal(a, b)  # the loaded policy acts as the trained one
+
+
+def test_training_resumes_from_its_checkpoint(bed_cache, tmp_path):
+    kw = {"algo": "ppo", "preset": "tiny", "n_envs": 1, "n_steps": 2, "batch_size": 2, "out": str(tmp_path),
+          "cache_dir": bed_cache, "env_kwargs": {"bed_seeds": [0]}, "progress": False}
+    train(TrainConfig(total_timesteps=2, **kw))
+    model = train(TrainConfig(total_timesteps=4, **kw))  # the same command with a larger budget
+    assert model.num_timesteps == 4
+    assert len(ResultsStore(tmp_path / "results.csv").rows) == 4  # 2 + 2 simulations, none repeated
+    with pytest.raises(ValueError, match="seed"):
+        train(TrainConfig(total_timesteps=4, seed=1, **kw))
