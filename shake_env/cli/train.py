@@ -2,7 +2,7 @@
 
 Each step is one design evaluation. Every episode is appended to ``<out>/results.csv``; the
 model is saved to ``<out>/model.zip`` and the learned design is evaluated next to No-ring and
-Ring (``<out>/eval/``).
+Ring (``<out>/eval/``). A checkpoint after every rollout lets the same command resume.
 """
 
 from __future__ import annotations
