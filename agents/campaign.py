@@ -48,7 +48,7 @@ class CampaignConfig:
     scheduler: str | None = None
     """Dask scheduler address"""
     out: str | None = None
-    """campaign folder; default studies/campaign-<preset>"""
+    """campaign folder; default runs/campaign-<preset>"""
     cache_dir: str | None = None
     """settled-bed cache folder"""
     figures: bool = True
@@ -71,7 +71,7 @@ class CampaignConfig:
     @property
     def out_dir(self) -> Path:
         """The campaign folder."""
-        return Path(self.out) if self.out else Path("studies") / f"campaign-{self.preset}"
+        return Path(self.out) if self.out else Path("runs") / f"campaign-{self.preset}"
 
 
 def _gamma_text(g: float) -> str:

@@ -96,7 +96,7 @@ class StudyConfig:
     scheduler: str | None = None
     """Dask scheduler address (tcp://host:port); overrides workers"""
     out: str | None = None
-    """study folder; default studies/<method>-<preset>-<scenario>-s<seed>"""
+    """study folder; default runs/<method>-<preset>-<scenario>-s<seed>"""
     cache_dir: str | None = None
     """settled-bed cache folder passed to ``shake_env.evaluate`` (None = its default)"""
     popsize: int | None = None
@@ -143,7 +143,7 @@ class StudyConfig:
         """The study folder."""
         if self.out:
             return Path(self.out)
-        return Path("studies") / f"{self.method}-{self.preset}-{self.scenario}-s{self.seed}"
+        return Path("runs") / f"{self.method}-{self.preset}-{self.scenario}-s{self.seed}"
 
     def resume_dict(self) -> dict[str, Any]:
         """The fields that define the study's sequence of proposals (checked on resume)."""

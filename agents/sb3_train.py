@@ -63,7 +63,7 @@ class TrainConfig:
     seed: int = 0
     """seed of the model and of the environments (env i gets seed + i)"""
     out: str | None = None
-    """run folder; default studies/train-<algo>-<preset>-<scenario>-s<seed>"""
+    """run folder; default runs/train-<algo>-<preset>-<scenario>-s<seed>"""
     cache_dir: str | None = None
     """settled-bed cache folder (None = shake_env's default)"""
     learning_rate: float | None = None
@@ -99,7 +99,7 @@ class TrainConfig:
         """The run folder."""
         if self.out:
             return Path(self.out)
-        return Path("studies") / f"train-{self.algo}-{self.preset}-{self.scenario}-s{self.seed}"
+        return Path("runs") / f"train-{self.algo}-{self.preset}-{self.scenario}-s{self.seed}"
 
     @property
     def envs(self) -> int:

@@ -21,7 +21,7 @@ def main() -> None:
     parser.add_argument("--seeds", type=int, nargs="+", default=[0] if SMOKE_TEST else list(range(6)))
     parser.add_argument("--workers", type=int, default=0 if SMOKE_TEST else None)
     parser.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
-    parser.add_argument("--out", default=None, help="default studies/campaign-<preset>")
+    parser.add_argument("--out", default=None, help="default runs/campaign-<preset>")
     args = parser.parse_args()
     config = CampaignConfig(preset=args.preset, gammas=tuple(args.gammas), bodies=tuple(args.bodies),
                             seeds=tuple(args.seeds), workers=args.workers, scheduler=args.scheduler,

@@ -22,7 +22,7 @@ def main() -> None:
     parser.add_argument("--popsize", type=int, default=2 if SMOKE_TEST else None)
     parser.add_argument("--workers", type=int, default=0 if SMOKE_TEST else None)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="studies/example-cmaes")
+    parser.add_argument("--out", default="runs/example-cmaes")
     args = parser.parse_args()
     config = StudyConfig(method="cma", preset=args.preset, scenario=args.scenario, budget=args.budget,
                          popsize=args.popsize, workers=args.workers, seed=args.seed,

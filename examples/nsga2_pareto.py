@@ -20,7 +20,7 @@ def main() -> None:
     parser.add_argument("--popsize", type=int, default=2 if SMOKE_TEST else 8)
     parser.add_argument("--workers", type=int, default=0 if SMOKE_TEST else None)
     parser.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
-    parser.add_argument("--out", default="studies/example-nsga2")
+    parser.add_argument("--out", default="runs/example-nsga2")
     args = parser.parse_args()
     config = StudyConfig(method="nsga2", preset=args.preset, scenario=args.scenario, budget=args.budget,
                          popsize=args.popsize, workers=args.workers, scheduler=args.scheduler,

@@ -20,7 +20,7 @@ def main() -> None:
     parser.add_argument("--n-envs", type=int, default=1 if SMOKE_TEST else None)
     parser.add_argument("--n-steps", type=int, default=2 if SMOKE_TEST else 8)
     parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--out", default="studies/example-ppo")
+    parser.add_argument("--out", default="runs/example-ppo")
     args = parser.parse_args()
     config = TrainConfig(algo="ppo", preset=args.preset, scenario=args.scenario,
                          total_timesteps=args.timesteps, n_envs=args.n_envs, n_steps=args.n_steps,

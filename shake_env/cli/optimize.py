@@ -37,7 +37,7 @@ def add_common(p: argparse.ArgumentParser) -> None:
     p.add_argument("--workers", type=int, default=None,
                    help="parallel simulations (spawn processes; default: CPU count; 0 = in-process)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser / agent (default 0)")
-    p.add_argument("--out", default=None, help="output folder (default studies/<method>-<preset>-...)")
+    p.add_argument("--out", default=None, help="output folder (default runs/<method>-<preset>-...)")
     p.add_argument("--cache-dir", default=None, help="settled-bed cache folder (default $SHAKE_ENV_CACHE "
                    "or ~/.cache/shake_env/beds)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
