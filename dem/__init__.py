@@ -46,8 +46,28 @@ from .snapshot import save as save_snapshot
 
 __version__ = "0.1.0"
 
+
+def _engine_hash() -> str:
+    """SHA-256 (16 hex) of the source of every module that shapes a trajectory.
+
+    Caches of settled beds key on it, so a bed made by other kernels is never reused.
+    """
+    import hashlib
+    from pathlib import Path
+
+    h = hashlib.sha256()
+    here = Path(__file__).parent
+    for name in ("_jit.py", "kernels.py", "simulation.py", "prepare.py", "params.py", "motion.py",
+                 "body.py"):
+        h.update((here / name).read_bytes())
+    return h.hexdigest()[:16]
+
+
+ENGINE_HASH = _engine_hash()
+"""Hash of the engine's source: changes whenever a kernel or the preparation protocol does."""
+
 __all__ = [
-    "G_EARTH", "PRESETS", "BedParams", "ContactParams", "DemError", "DisplacementSeries",
+    "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams", "DemError", "DisplacementSeries",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",

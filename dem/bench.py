@@ -518,7 +518,7 @@ def profile_step(sim: Simulation, n_steps: int, repeats: int = 600, batches: int
     fargs = (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
              sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius, sim.cmass,
              sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(),
-             sim.nl_fn.copy(), sim.nl_ft.copy())
+             sim.nl_fn.copy(), sim.nl_ft.copy(), False)
     forces = best(loop_forces, max(1, repeats // batches), *fargs)
     n = sim.n_particles
     bargs = (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j, sim.nl_hist,

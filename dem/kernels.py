@@ -211,12 +211,15 @@ def _grow_float(a, cap):
 @njit
 def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
                    pos, vel, omega, force, torque, radius, cmass,
-                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft):
+                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
     """Zero and accumulate all contact forces and torques (grain-grain, grain-body, walls).
 
     Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; they move
     with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``) and friction
     ``mu_w``. Histories advance by ``v_t * dt_hist`` (0 to evaluate without advancing).
+    With ``store`` the per-contact forces are written to ``nl_fn/nl_ft`` and ``wfn/wft`` for
+    the observers; :func:`run_steps` stores them on its last step only (the stores cost ~15 %
+    of the force pass and nothing in the dynamics reads them).
 
     Returns:
         (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
@@ -272,8 +275,9 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
                 fn = normal_force(kn, gn, mi, delta, vn)
                 ft, xi_t = tangential_force(kt, gt, mu_w, mi, fn, whist[i, w], vt, dt_hist)
                 whist[i, w] = xi_t
-                wfn[i, w] = fn
-                wft[i, w] = ft
+                if store:
+                    wfn[i, w] = fn
+                    wft[i, w] = ft
                 fxi += fn * nx - ft * nz
                 fzi += fn * nz + ft * nx
                 ti -= ri * ft
@@ -305,8 +309,9 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
             fn = normal_force(kn, gn, meff, delta, vn)
             ft, xi_t = tangential_force(kt, gt, mu, meff, fn, nl_hist[k], vt, dt_hist)
             nl_hist[k] = xi_t
-            nl_fn[k] = fn
-            nl_ft[k] = ft
+            if store:
+                nl_fn[k] = fn
+                nl_ft[k] = ft
             fx = fn * nx - ft * nz
             fz = fn * nz + ft * nx
             fxi += fx
@@ -390,13 +395,28 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ov
     rebuilds = 0
     for step in range(n_steps):
         need = False
+        # second half kick of the previous step (skipped on entry, where velocities are
+        # full-step) and first half kick of this one, fused in one pass: the same two
+        # roundings as two separate passes, so results do not depend on chunking.
+        first = step == 0
         for i in range(ng):
             im = inv_mass[i]
-            vx = vel[i, 0] + h * (force[i, 0] * im + gx)
-            vz = vel[i, 1] + h * (force[i, 1] * im + gz)
+            ax = force[i, 0] * im + gx
+            az = force[i, 1] * im + gz
+            aw = torque[i] * inv_inertia[i]
+            vx = vel[i, 0]
+            vz = vel[i, 1]
+            w = omega[i]
+            if not first:
+                vx += h * ax
+                vz += h * az
+                w += h * aw
+            vx += h * ax
+            vz += h * az
+            w += h * aw
             vel[i, 0] = vx
             vel[i, 1] = vz
-            omega[i] += h * torque[i] * inv_inertia[i]
+            omega[i] = w
             x = pos[i, 0] + dt * vx
             z = pos[i, 1] + dt * vz
             pos[i, 0] = x
@@ -407,9 +427,16 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ov
                 need = True
         if nb > 0:
             for b in range(nb):
-                bvel[b, 0] += h * (bforce[b, 0] * binv_m[b] + gx)
-                bvel[b, 1] += h * (bforce[b, 1] * binv_m[b] + gz)
-                bomg[b] += h * btorque[b] * binv_i[b]
+                ax = bforce[b, 0] * binv_m[b] + gx
+                az = bforce[b, 1] * binv_m[b] + gz
+                aw = btorque[b] * binv_i[b]
+                if not first:
+                    bvel[b, 0] += h * ax
+                    bvel[b, 1] += h * az
+                    bomg[b] += h * aw
+                bvel[b, 0] += h * ax
+                bvel[b, 1] += h * az
+                bomg[b] += h * aw
                 bpos[b, 0] += dt * bvel[b, 0]
                 bpos[b, 1] += dt * bvel[b, 1]
                 bang[b] += dt * bomg[b]
@@ -433,23 +460,31 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ov
             rebuilds += 1
         ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, box_w, wall_x[step], wall_v[step],
                                   pos, vel, omega, force, torque, radius, cmass,
-                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft)
+                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
+                                  step == n_steps - 1)
         if ovr > max_seen:
             max_seen = ovr
         if ovr > max_ovr_allowed:
             return (UNSTABLE_OVERLAP, step, arg, ovr, max_seen, rebuilds,
                     nl_j, nl_hist, nl_fn, nl_ft)
-        for i in range(ng):
-            im = inv_mass[i]
-            vel[i, 0] += h * (force[i, 0] * im + gx)
-            vel[i, 1] += h * (force[i, 1] * im + gz)
-            omega[i] += h * torque[i] * inv_inertia[i]
         if nb > 0:
             body_sums(ng, pos, force, torque, body, bpos, bforce, btorque)
-            for b in range(nb):
-                bvel[b, 0] += h * (bforce[b, 0] * binv_m[b] + gx)
-                bvel[b, 1] += h * (bforce[b, 1] * binv_m[b] + gz)
-                bomg[b] += h * btorque[b] * binv_i[b]
+    # second half kick of the last step (written exactly as in the fused loop above)
+    for i in range(ng):
+        im = inv_mass[i]
+        ax = force[i, 0] * im + gx
+        az = force[i, 1] * im + gz
+        aw = torque[i] * inv_inertia[i]
+        vel[i, 0] += h * ax
+        vel[i, 1] += h * az
+        omega[i] += h * aw
+    for b in range(nb):
+        ax = bforce[b, 0] * binv_m[b] + gx
+        az = bforce[b, 1] * binv_m[b] + gz
+        aw = btorque[b] * binv_i[b]
+        bvel[b, 0] += h * ax
+        bvel[b, 1] += h * az
+        bomg[b] += h * aw
     if nb > 0:
         place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
     for i in range(n):

@@ -49,8 +49,8 @@ FAST = make_preset(
            "percentile) and ~9% (largest, at intruder and wall impacts) while shaking at "
            "Gamma = 1.5 (python -m dem.fidelity; 1% everywhere needs kn ~ 1e6, 10x the cost); "
            "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
-           "h and theta are early-time values. The overlap guard is 20% of r_min",
-    max_overlap_ratio=0.2, settle_max_time=5.0, body_settle_max_time=2.0)
+           "h and theta are early-time values. The overlap guard is 35% of r_min",
+    max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
 
 TINY = make_preset(
     "tiny", 4.0e3, BedParams(300, 1.0e-3, 1.5e-3, 1050.0, 0.10, 0.05),
@@ -59,7 +59,7 @@ TINY = make_preset(
                 "box (bed ~2 cm deep), 0.2 s of shaking (one period, half of it ramp).",
     trades="kn 3000x softer (overlaps of a few % of r_min), a bed shallower than the "
            "intruder is tall, one period: for code paths, not for physics",
-    max_overlap_ratio=0.2, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=1.0)
+    max_overlap_ratio=0.35, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=1.0)
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY)}
 

@@ -227,7 +227,7 @@ class Simulation:
                                self.bed.box_width, xw, vw, self.pos, self.vel, self.omega,
                                self.force, self.torque, self.radius, self.cmass, self.whist,
                                self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
-                               self.nl_fn, self.nl_ft)
+                               self.nl_fn, self.nl_ft, True)
         if self.bodies:
             kernels.body_sums(self.n_grains, self.pos, self.force, self.torque, self.body,
                               self.bpos, self.bforce, self.btorque)

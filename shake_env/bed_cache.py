@@ -57,7 +57,7 @@ def bed_key(preset: dem.Preset) -> str:
                 "bed": dataclasses.asdict(preset.bed),
                 "ke_threshold": preset.ke_threshold, "settle_max_time": preset.settle_max_time,
                 "settle_check_interval": preset.settle_check_interval,
-                "dem": dem.__version__, "format": CACHE_FORMAT}
+                "dem": dem.__version__, "engine": dem.ENGINE_HASH, "format": CACHE_FORMAT}
     text = json.dumps(protocol, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

@@ -59,8 +59,15 @@ def test_overlaps_small_at_rest(tiny_bed):
 
 
 def test_prepared_bed_carries_its_weight(tiny_bed):
+    """Momentum balance: averaged over its residual elastic ringing, the floor carries the
+    bed's weight. The grains are nearly elastic (e = 0.99999), so at KE ~ 1e-7 J the
+    instantaneous floor load still oscillates by tens of percent (0.88-1.39 seen for seed 0);
+    its time average over ~50 ms (many ringing periods) must be the weight."""
     sim, _ = tiny_bed
-    assert weight_on_floor(sim) == pytest.approx(1.0, abs=0.1)
+    loads = []
+    sim.advance(duration=0.05, callback=lambda s: loads.append(weight_on_floor(s)), every=500)
+    print(f"floor load / weight: mean {np.mean(loads):.3f}, range {min(loads):.2f}-{max(loads):.2f}")
+    assert np.mean(loads) == pytest.approx(1.0, abs=0.06)
 
 
 def test_bed_at_rest_carries_its_weight(tiny_bed_at_rest):

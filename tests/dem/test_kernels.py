@@ -81,7 +81,7 @@ def test_compute_forces_matches_naive():
     p = PARAMS
     kernels.compute_forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
                            p["box_w"], xw, vw, pos, vel, omega, force, torque, rad, cmass, wh, wfn,
-                           wft, start, nl_j, nl_hist, nl_fn, nl_ft)
+                           wft, start, nl_j, nl_hist, nl_fn, nl_ft, True)
     fscale = np.abs(f_ref).max()
     tscale = np.abs(t_ref).max()
     assert np.abs(force - f_ref).max() <= 1e-12 * fscale
