@@ -103,14 +103,7 @@ def plot_trace(scores: Sequence[Score], refs: Sequence[Score], path: Path, title
         if math.isfinite(s.loss):
             ax.axhline(s.loss, ls=ls, color="tab:red",
                        label=f"{REF_NAMES.get(s.candidate.candidate_id, s.candidate.candidate_id)}")
-    ax.set_xlabel("candidate (proposal order)")
-    ax.set_ylabel("loss = -mean reward")
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, "candidate (proposal order)", "loss = -mean reward", title, path)
 
 
 def plot_pareto(scores: Sequence[Score], refs: Sequence[Score], objectives: Sequence[str], path: Path,
@@ -134,14 +127,8 @@ def plot_pareto(scores: Sequence[Score], refs: Sequence[Score], objectives: Sequ
         if all(map(math.isfinite, v)):
             ax.plot(*v, m, ms=12, color="tab:red",
                     label=REF_NAMES.get(s.candidate.candidate_id, s.candidate.candidate_id))
-    ax.set_xlabel(LABELS.get(objectives[0], objectives[0]))
-    ax.set_ylabel(LABELS.get(objectives[1], objectives[1]))
-    ax.set_title(title, fontsize=9)
-    ax.legend(fontsize=8)
-    fig.tight_layout()
-    fig.savefig(path)
-    plt.close(fig)
-    return path
+    return _save(fig, ax, LABELS.get(objectives[0], objectives[0]),
+                 LABELS.get(objectives[1], objectives[1]), title, path)
 
 
 def record_best(study: Study, best: Score) -> Path | None:
@@ -191,3 +178,17 @@ def finish_study(study: Study) -> StudyResult:
     return StudyResult(out_dir=study.out, results_path=study.store.path, scores=scores,
                        references=study.references, best=best, pareto=pareto, table=table,
                        figures=figures, recording=recording)
+
+
+def _save(fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> Path:
+    """Label, title and legend the axes, write the figure to ``path`` and close it."""
+    import matplotlib.pyplot as plt
+
+    ax.set_xlabel(xlabel)
+    ax.set_ylabel(ylabel)
+    ax.set_title(title, fontsize=9)
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
