@@ -674,3 +674,27 @@ class MultiRecorder:
         """Finish every member."""
         for r in self.recorders:
             r.finish(result)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m shake_env.viz``: print the logging overhead of a recording (``measure_overhead``)."""
+    import argparse
+
+    ap = argparse.ArgumentParser(description="Logging overhead of a rerun recording: the same "
+                                 "shaking from one snapshot with and without recording.")
+    ap.add_argument("--preset", default="fast", help="dem preset (default fast)")
+    ap.add_argument("--duration", type=float, default=None, help="simulated s (default: preset's)")
+    ap.add_argument("--frame-rate", type=float, default=50.0, help="frames per simulated s")
+    ap.add_argument("--repeats", type=int, default=1, help="best of this many runs each")
+    args = ap.parse_args(argv)
+    m = measure_overhead(args.preset, frame_rate=args.frame_rate, duration=args.duration,
+                         repeats=args.repeats)
+    print(f"preset {args.preset}: {m['frames']:.0f} frames, plain {m['plain_s']:.2f} s, recorded "
+          f"{m['recorded_s']:.2f} s (wall overhead {m['overhead']:+.1%}); inside frame() "
+          f"{m['frame_s']:.2f} s = {m['frame_overhead']:.1%} of the simulation, "
+          f"{m['ms_per_frame']:.1f} ms/frame, {m['rrd_mb']:.1f} MB")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

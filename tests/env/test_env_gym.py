@@ -112,3 +112,25 @@ def test_async_vector_env_matches_serial(tiny_cache, short):
         np.testing.assert_array_equal(o, obs[k])
         serial.append(env.step(actions[k])[1])
     np.testing.assert_array_equal(rewards, np.array(serial))
+
+
+def test_render_mode_rerun_records_each_episode(tiny_cache, short, tmp_path):
+    """render_mode='rerun' writes one recording per episode, named from the seed, holding the
+    run's grains and time series; and the recording does not change the episode's result."""
+    from rerun.chunk import RrdReader
+
+    out = tmp_path / "episode.rrd"
+    env = gym.make("shake_env/FoundationDesign-v0", scenario=short, preset="tiny", cache_dir=tiny_cache,
+                   render_mode="rerun", rerun_target=str(out))
+    env.reset(seed=5)
+    _, reward, *_ = env.step(np.zeros(env.action_space.shape, np.float32))
+    env.close()
+    assert out.exists()
+    reader = RrdReader(str(out))
+    assert any("5" in str(r.recording_id) for r in reader.recordings())
+    entities = {c.entity_path for c in reader.store().stream()}
+    assert {"/world/grains", "/world/intruder/segments", "/metrics/h_mm", "/metrics/theta_deg"} <= entities
+    plain = gym.make("shake_env/FoundationDesign-v0", scenario=short, preset="tiny", cache_dir=tiny_cache)
+    plain.reset(seed=5)
+    _, reward_plain, *_ = plain.step(np.zeros(plain.action_space.shape, np.float32))
+    assert reward == reward_plain
