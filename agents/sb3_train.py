@@ -124,6 +124,8 @@ def make_vec_env(config: TrainConfig):
     kw = {"preset": config.preset, "scenario": config.scenario, **config.env_kwargs}
     if config.cache_dir is not None:
         kw.setdefault("cache_dir", config.cache_dir)
+    # a design the preset cannot simulate is a penalty for the learner, not a crash
+    kw.setdefault("on_unstable", "penalize")
     fns = [functools.partial(_make_env, kw) for _ in range(config.envs)]
     venv = SubprocVecEnv(fns, start_method="spawn") if config.envs > 1 else DummyVecEnv(fns)
     venv.seed(config.seed)
@@ -183,8 +185,8 @@ class _ResultsCallback:
                     eid, k = f"{config.algo}-train-{self.num_timesteps:06d}-e{i}", 1
                     while store.get(eid) is not None:  # steps re-run after a resume keep both rows
                         eid, k = f"{config.algo}-train-{self.num_timesteps:06d}-e{i}-r{k}", k + 1
-                    row = {"eval_id": eid, "candidate_id": eid,
-                           "method": f"{config.algo}-train", "status": "ok"}
+                    row = {"eval_id": eid, "candidate_id": eid, "method": f"{config.algo}-train",
+                           "status": "failed" if info.get("unstable") else "ok"}
                     row.update({k: v for k, v in _flatten(dict(info)).items()
                                 if isinstance(v, (int, float, str, bool, np.number)) and k != "episode"})
                     if rewards is not None:

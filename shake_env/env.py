@@ -114,6 +114,11 @@ class FoundationDesignEnv(gym.Env):
     - ``reward_mode``: "scalar" or "vector".
     - ``sample_rate``: h(t), theta(t) sampling, Hz of simulated time.
     - ``cache_dir``: settled-bed cache (default ``$SHAKE_ENV_CACHE`` or ``~/.cache/shake_env/beds``).
+    - ``on_unstable``: "raise" (default: ``dem.SimulationUnstable`` / ``dem.SettlingTimeout``
+      propagate) or "penalize": the step returns ``unstable_reward`` (default -10, each
+      objective in vector mode) with ``info["unstable"] = True`` and ``info["error"]``, so
+      RL training survives designs the preset cannot simulate (e.g. tall bodies toppling
+      into the walls of the narrow ``fast`` box). Normal steps have ``info["unstable"] = False``.
     - ``render_mode``: None, "rgb_array" (grains with true radii and the body after the
       last step) or "rerun" (each step recorded by :class:`shake_env.viz.RerunRecorder`
       to ``rerun_target``, recording id from the episode seed).
@@ -135,12 +140,19 @@ class FoundationDesignEnv(gym.Env):
                  w_material: float = 0.0, theta_ref_deg: float = 10.0, h_ref_mm: float = 10.0,
                  n_ref: float = 1681.0, reward_mode: str = "scalar", sample_rate: float = 50.0,
                  cache_dir: str | None = None, render_mode: str | None = None,
-                 rerun_target: str | None = None, progress: bool = False):
+                 rerun_target: str | None = None, progress: bool = False,
+                 on_unstable: str = "raise", unstable_reward: float = -10.0):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
         if reward_mode not in ("scalar", "vector"):
             raise ValueError(f"reward_mode = {reward_mode!r}; allowed: 'scalar', 'vector'")
+        if on_unstable not in ("raise", "penalize"):
+            raise ValueError(f"on_unstable = {on_unstable!r}; allowed: 'raise', 'penalize'")
+        if not (isinstance(unstable_reward, int | float) and np.isfinite(unstable_reward)):
+            raise ValueError(f"unstable_reward = {unstable_reward!r} must be a finite number")
+        self.on_unstable = on_unstable
+        self.unstable_reward = float(unstable_reward)
         self.preset = resolve_preset(preset)
         choices = [scenario] if isinstance(scenario, str | Scenario) else list(scenario)
         if not choices:
@@ -213,10 +225,15 @@ class FoundationDesignEnv(gym.Env):
             raise gym.error.ResetNeeded("call reset() before step()")
         design = self.mapping.to_design(action)
         recorder = self._make_recorder() if self.render_mode == "rerun" else None
-        result, sim = run_evaluation(design, self._scenario, self._bed_seed, self.preset,
-                                     cache_dir=self.cache_dir, recorder=recorder,
-                                     sample_rate=self.sample_rate, progress=self.progress,
-                                     reward=self.reward_config)
+        try:
+            result, sim = run_evaluation(design, self._scenario, self._bed_seed, self.preset,
+                                         cache_dir=self.cache_dir, recorder=recorder,
+                                         sample_rate=self.sample_rate, progress=self.progress,
+                                         reward=self.reward_config)
+        except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
+            if self.on_unstable == "raise":
+                raise
+            return self._unstable_step(design, exc)
         self._sim = sim
         self.last_result = result
         if self.reward_mode == "vector":
@@ -229,7 +246,20 @@ class FoundationDesignEnv(gym.Env):
         info.update({"t": result.t, "h_mm": result.h_mm, "theta_deg": result.theta_deg,
                      "scenario": self._scenario.name, "scenario_params": self._scenario.to_dict(),
                      "design": design.to_dict(), "bed_seed": self._bed_seed,
-                     "reward_vector": self.reward_config.vector(result.reward_terms)})
+                     "reward_vector": self.reward_config.vector(result.reward_terms),
+                     "unstable": False})
+        return self._obs.copy(), reward, True, False, info
+
+    def _unstable_step(self, design, exc: Exception):
+        """``on_unstable="penalize"``: the failed evaluation's step, reward ``unstable_reward``."""
+        self._sim = None
+        self.last_result = None
+        n_obj = len(self.reward_config.vector({"tilt": 0.0, "sink": 0.0, "material": 0.0}))
+        vec = np.full(n_obj, self.unstable_reward, np.float32)
+        reward: Any = vec if self.reward_mode == "vector" else self.unstable_reward
+        info = {"unstable": True, "error": str(exc), "scenario": self._scenario.name,
+                "scenario_params": self._scenario.to_dict(), "design": design.to_dict(),
+                "bed_seed": self._bed_seed, "reward_vector": vec}
         return self._obs.copy(), reward, True, False, info
 
     def render(self):

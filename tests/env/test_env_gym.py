@@ -134,3 +134,26 @@ def test_render_mode_rerun_records_each_episode(tiny_cache, short, tmp_path):
     plain.reset(seed=5)
     _, reward_plain, *_ = plain.step(np.zeros(plain.action_space.shape, np.float32))
     assert reward == reward_plain
+
+
+def test_on_unstable_penalize_returns_the_penalty_instead_of_raising(tiny_cache, short):
+    """A preset whose overlap guard every run exceeds: 'raise' propagates the engine's error,
+    'penalize' ends the episode with unstable_reward and the error in info."""
+    import dem
+    from shake_env.evaluate import resolve_preset
+
+    brittle = resolve_preset("tiny").replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
+    kw = {"scenario": short, "preset": brittle, "cache_dir": tiny_cache}
+    env = gym.make("shake_env/FoundationDesign-v0", **kw).unwrapped
+    env.reset(seed=0)
+    with pytest.raises(dem.SimulationUnstable):
+        env.step(np.zeros(env.action_space.shape, np.float32))
+    env = gym.make("shake_env/FoundationDesign-v0", on_unstable="penalize", unstable_reward=-7.0,
+                   **kw).unwrapped
+    obs, _ = env.reset(seed=0)
+    obs2, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
+    assert reward == -7.0 and terminated and not truncated
+    assert info["unstable"] is True and "overlap ratio" in info["error"]
+    assert np.array_equal(obs, obs2)
+    with pytest.raises(ValueError, match="on_unstable"):
+        gym.make("shake_env/FoundationDesign-v0", on_unstable="ignore", **kw)
