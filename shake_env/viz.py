@@ -83,7 +83,7 @@ DIVERGING = np.array([[33, 102, 172], [103, 169, 207], [247, 247, 247], [239, 13
                       [178, 24, 43]], float)
 
 _WALL_COLOR = [200, 200, 200]
-_BODY_COLOR = [120, 120, 120]
+_BODY_COLOR = [80, 130, 230]
 _ARROW_COLOR = [255, 255, 255]
 
 
@@ -170,7 +170,9 @@ def build_blueprint() -> Any:
     """The default layout: the bed on the left, fields below it, time series on the right."""
     import rerun.blueprint as rrb
 
-    bed = rrb.Spatial2DView(origin="/world", name="Granular bed")
+    # origin "/" (contents /world/**) so that /world's static vertical flip applies: a view
+    # ignores the transform of its own origin entity
+    bed = rrb.Spatial2DView(origin="/", contents=["/world/**"], name="Granular bed")
     fields = rrb.Horizontal(
         rrb.Spatial2DView(origin="/fields/pressure", name="Pressure field p (coloured)"),
         rrb.TensorView(origin="/fields/density", name="Effective density rho (kg/m^3)",
@@ -338,8 +340,7 @@ class RerunRecorder:
             radii=np.float32(rec0.body.particle_radius), colors=[_BODY_COLOR], draw_order=30.0),
             static=True)
         log("/world/intruder/segments", rr.LineStrips2D.from_fields(
-            labels=self._seg_names, radii=[rec0.body.particle_radius], draw_order=40.0),
-            static=True)
+            radii=[rec0.body.particle_radius], draw_order=40.0), static=True)
         log("/world/force_chains", rr.LineStrips2D.from_fields(draw_order=20.0), static=True)
         styles = {"h_mm": ([230, 159, 0], "h (mm)"), "theta_deg": ([86, 180, 233], "theta (deg)"),
                   "omega_rad_s": ([0, 158, 115], "Omega (rad/s)"),
@@ -465,7 +466,7 @@ class RerunRecorder:
             u = np.clip(fn / self._f_ref, 0.0, 1.0)
             log("/world/force_chains", rr.LineStrips2D.from_fields(
                 strips=np.stack([pos[i], pos[j]], axis=1).astype(np.float32),
-                radii=(0.05 + 0.35 * u).astype(np.float32) * self._d_mean,
+                radii=(0.02 + 0.13 * u).astype(np.float32) * self._d_mean,
                 colors=colormap(u, MAGMA, 0.0, 1.0)))
         if self.fields:
             xw, _ = sim.wall_state()
