@@ -35,6 +35,7 @@ from .params import (
     restitution,
     smallest_m_eff,
     sphere_mass,
+    study_solver,
     time_step,
 )
 from .prepare import deposit, place_body, prepare_bed, release_and_settle, settle, surface_height
@@ -73,5 +74,5 @@ __all__ = [
     "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
     "reduced_mass", "rectangle_body", "release_and_settle", "rescale_damping", "restitution",
-    "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "surface_height", "time_step",
+    "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "study_solver", "surface_height", "time_step",
 ]

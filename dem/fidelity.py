@@ -19,7 +19,7 @@ import numpy as np
 from . import observe as ob
 from .body import rectangle_body
 from .motion import Sinusoid
-from .params import ContactParams, Preset, ShakeParams, SolverParams, smallest_m_eff, time_step
+from .params import ContactParams, Preset, ShakeParams, study_solver
 from .prepare import place_body, prepare_bed, release_and_settle, settle
 from .presets import get_preset
 from .simulation import Simulation
@@ -28,8 +28,7 @@ from .simulation import Simulation
 def with_stiffness(preset: Preset, kn: float) -> Preset:
     """``preset`` with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
     contact = ContactParams.study(kn, mu=preset.contact.mu)
-    dt = time_step(kn, smallest_m_eff(preset.bed), contact.gamma_n, 1.0 / 50.0)
-    solver = SolverParams(dt=dt, skin=preset.solver.skin, max_overlap_ratio=0.5,
+    solver = study_solver(contact, preset.bed, skin=preset.solver.skin, max_overlap_ratio=0.5,
                           gravity=preset.solver.gravity)
     return preset.replace(contact=contact, solver=solver)
 

@@ -298,9 +298,18 @@ def bed_region(sim: Simulation, wall_margin: float = 0.1, top_margin: float = 3.
     ng = sim.n_grains
     xw, _ = sim.wall_state()
     w = sim.bed.box_width
-    top = float(np.percentile(sim.pos[:ng, 1] + sim.radius[:ng], 99.0))
+    top = bed_height(sim)
     d = 2.0 * float(np.mean(sim.radius[:ng]))
     return xw + wall_margin * w, xw + (1 - wall_margin) * w, 0.0, top - top_margin * d
+
+
+def _grains_in(sim: Simulation, region: tuple[float, float, float, float] | None
+               ) -> tuple[np.ndarray, float]:
+    """Mask of the grains centred in ``region`` (default :func:`bed_region`) and its area, m^2."""
+    x0, x1, z0, z1 = bed_region(sim) if region is None else region
+    ng = sim.n_grains
+    x, z = sim.pos[:ng, 0], sim.pos[:ng, 1]
+    return (x >= x0) & (x < x1) & (z >= z0) & (z < z1), (x1 - x0) * (z1 - z0)
 
 
 def effective_density(sim: Simulation, region: tuple[float, float, float, float] | None = None
@@ -310,24 +319,19 @@ def effective_density(sim: Simulation, region: tuple[float, float, float, float]
     SPEC section 2; the study measured about 566 kg/m^3. ``region`` defaults to
     :func:`bed_region`.
     """
-    x0, x1, z0, z1 = bed_region(sim) if region is None else region
-    ng = sim.n_grains
-    x, z = sim.pos[:ng, 0], sim.pos[:ng, 1]
-    sel = (x >= x0) & (x < x1) & (z >= z0) & (z < z1)
+    sel, area = _grains_in(sim, region)
     if not sel.any():
         raise ValueError("no grain in the region")
+    ng = sim.n_grains
     d_mean = 2.0 * float(np.mean(sim.radius[:ng][sel]))
-    return float(np.sum(sim.mass[:ng][sel]) / ((x1 - x0) * (z1 - z0) * d_mean))
+    return float(np.sum(sim.mass[:ng][sel]) / (area * d_mean))
 
 
 def packing_fraction(sim: Simulation, region: tuple[float, float, float, float] | None = None
                      ) -> float:
     """Area fraction of the disks (``pi r^2``) centred in ``region`` (default :func:`bed_region`)."""
-    x0, x1, z0, z1 = bed_region(sim) if region is None else region
-    ng = sim.n_grains
-    x, z = sim.pos[:ng, 0], sim.pos[:ng, 1]
-    sel = (x >= x0) & (x < x1) & (z >= z0) & (z < z1)
-    return float(np.sum(math.pi * sim.radius[:ng][sel] ** 2) / ((x1 - x0) * (z1 - z0)))
+    sel, area = _grains_in(sim, region)
+    return float(np.sum(math.pi * sim.radius[: sim.n_grains][sel] ** 2) / area)
 
 
 def bed_height(sim: Simulation) -> float:

@@ -323,6 +323,16 @@ def smallest_m_eff(bed: BedParams) -> float:
     return 0.5 * bed.grain_mass(bed.r_min)
 
 
+def study_solver(contact: ContactParams, bed: BedParams, fraction: float = 1.0 / 50.0,
+                 **kw) -> SolverParams:
+    """SolverParams with the study's rule ``dt = fraction * t_c(study)`` at the smallest m_eff.
+
+    ``kw`` are the other SolverParams fields (skin, max_overlap_ratio, gravity).
+    """
+    return SolverParams(dt=time_step(contact.kn, smallest_m_eff(bed), contact.gamma_n, fraction),
+                        **kw)
+
+
 def check_time_step(contact: ContactParams, bed: BedParams, solver: SolverParams) -> None:
     """Raise ValueError if ``solver.dt`` exceeds ``DT_SAFETY`` times the smallest contact time."""
     tc = contact_time(contact.kn, smallest_m_eff(bed), contact.gamma_n, "exact")

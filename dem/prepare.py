@@ -17,7 +17,7 @@ import numpy as np
 from ._jit import njit
 from .body import RigidBody
 from .errors import SettlingTimeout
-from .params import BedParams, ContactParams, Preset, SolverParams
+from .params import BedParams, Preset
 from .simulation import Simulation
 
 
@@ -185,10 +185,3 @@ def release_and_settle(sim: Simulation, preset: Preset, progress: bool = False,
                   preset.settle_check_interval, progress=progress, what="intruder",
                   min_time=0.02, callback=callback, every=every)
 
-
-def new_solver(contact: ContactParams, bed: BedParams, fraction: float = 1.0 / 50.0,
-               **kw) -> SolverParams:
-    """SolverParams with the study's dt rule ``dt = fraction * t_c(study)`` at the smallest m_eff."""
-    from .params import smallest_m_eff, time_step
-    return SolverParams(dt=time_step(contact.kn, smallest_m_eff(bed), contact.gamma_n, fraction),
-                        **kw)

@@ -14,19 +14,14 @@ grain size distribution and density. What they change is written in each preset'
 
 from __future__ import annotations
 
-from .params import BedParams, ContactParams, Preset, ShakeParams, SolverParams, smallest_m_eff, time_step
-
-
-def _solver(contact: ContactParams, bed: BedParams, **kw) -> SolverParams:
-    dt = time_step(contact.kn, smallest_m_eff(bed), contact.gamma_n, 1.0 / 50.0)
-    return SolverParams(dt=dt, **kw)
+from .params import BedParams, ContactParams, Preset, ShakeParams, study_solver
 
 
 def make_preset(name: str, kn: float, bed: BedParams, shake: ShakeParams, description: str,
                 trades: str, max_overlap_ratio: float, **kw) -> Preset:
     """A preset with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
     contact = ContactParams.study(kn)
-    solver = _solver(contact, bed, max_overlap_ratio=max_overlap_ratio)
+    solver = study_solver(contact, bed, max_overlap_ratio=max_overlap_ratio)
     return Preset(name=name, contact=contact, bed=bed, solver=solver, shake=shake,
                   description=description, trades=trades, **kw)
 
