@@ -31,6 +31,7 @@ from pathlib import Path
 
 import numpy as np
 
+from . import ENGINE_HASH
 from . import observe as ob
 from ._jit import njit
 from .body import rectangle_body
@@ -75,10 +76,10 @@ def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: fl
 
 # ------------------------------------------------------------------------------ bed cache
 def _cache_path(cache: Path, preset: Preset, seed: int, what: str) -> Path:
-    """Cache file of a prepared state: keyed by the physics hash and the settling rule."""
+    """Cache file of a prepared state: keyed by the physics hash, the settling rule and the engine."""
     h = params_hash(preset.contact, preset.bed, preset.solver)
     rule = f"{preset.ke_threshold:g}-{preset.settle_check_interval:g}"
-    return Path(cache) / f"{what}_{h}_ke{rule}_seed{seed}.npz"
+    return Path(cache) / f"{what}_{h}_ke{rule}_seed{seed}_{ENGINE_HASH}.npz"
 
 
 def _log(msg: str) -> None:
@@ -344,14 +345,15 @@ def evaluations_per_hour(preset_name: str, workers: int, n_evals: int, cache: Pa
 # ------------------------------------------------------------------------------ profile
 @dataclass
 class Profile:
-    """Where a step's time goes, measured on one state.
+    """Where a step's time goes, from the real kernels on the states of a running simulation.
 
     Attributes:
-        step: wall per full step (``run_steps`` through ``advance``), s.
-        forces: wall per ``compute_forces`` call on the same state, s.
-        rebuild: wall per ``build_neighbors`` call on the same state, s.
-        integrate: wall per step of a replica of ``run_steps``' kicks, drift, skin test and
-            body updates (dt = 0, so the state does not move), s.
+        step: wall per full step (``run_steps`` through ``advance``, best 20-step batch, which
+            holds no rebuild), s.
+        forces: wall per ``compute_forces`` call, median over ``batches`` states 20 steps
+            apart (each timed once: one state timed over and over trains the branch
+            predictor on its pair pattern and reads as too fast), s.
+        rebuild: wall per ``build_neighbors`` call, median over the same states, s.
         rebuilds_per_step: neighbour rebuilds per step during the advance.
         pairs_per_particle: Verlet-list pairs per particle.
         contacts_per_particle: touching pairs per particle.
@@ -363,7 +365,6 @@ class Profile:
     step: float
     forces: float
     rebuild: float
-    integrate: float
     rebuilds_per_step: float
     pairs_per_particle: float
     contacts_per_particle: float
@@ -371,9 +372,9 @@ class Profile:
     mean_step: float = math.nan
 
     @property
-    def unaccounted(self) -> float:
-        """Best step time (no rebuild) not in forces or integration, s (cache, branch effects)."""
-        return self.step - self.forces - self.integrate
+    def rest(self) -> float:
+        """Best step time not in the force pass: kicks, drift, skin test, bodies, wall motion, s."""
+        return self.step - self.forces
 
     def lines(self) -> list[str]:
         """Human-readable summary."""
@@ -385,8 +386,7 @@ class Profile:
             f" + rebuilds {reb * 1e6:.1f} us ({100 * reb / s:.0f}%; {self.rebuild * 1e3:.2f} ms each,"
             + (f" every {1 / self.rebuilds_per_step:.0f} steps)" if self.rebuilds_per_step > 0
                else " none during the advance)")
-            + f" + integration {self.integrate * 1e6:.1f} us ({100 * self.integrate / s:.0f}%)"
-            + f" + unaccounted {self.unaccounted * 1e6:.1f} us ({100 * self.unaccounted / s:.0f}%)",
+            + f" + integration and the rest {self.rest * 1e6:.1f} us ({100 * self.rest / s:.0f}%)",
             f"  {self.n_particles} particles, {self.pairs_per_particle:.2f} list pairs and "
             f"{self.contacts_per_particle:.2f} contacts per particle; force loop "
             f"{self.forces / self.n_particles * 1e9:.1f} ns/particle,"
@@ -398,7 +398,7 @@ _LOOPS: tuple | None = None
 
 
 def _profiling_loops():
-    """Jitted loops calling the kernels ``k`` times (no Python dispatch cost in the timing).
+    """Jitted wrappers calling a kernel ``k`` times (``k = 0``: the dispatch cost alone).
 
     Compiled on first use and not cached on disk: Numba's cache would not notice edits to
     the kernels, which live in another file.
@@ -426,113 +426,61 @@ def _profiling_loops():
                 m += bn(*args)[0].shape[0]
             return m
 
-        pm = kernels.place_members
-        bs = kernels.body_sums
-
-        @numba.njit
-        def loop_integrate(k, dt, gx, gz, skin, ng, pos, vel, omega, force, torque, inv_mass,
-                           inv_inertia, body, offs, bpos, bvel, bang, bomg, bforce, btorque,
-                           xref):  # pragma: no cover - jitted
-            # the two kicks, the drift, the skin test and the body updates of run_steps
-            n = pos.shape[0]
-            h = 0.5 * dt
-            lim = 0.25 * skin * skin
-            need = 0
-            for _ in range(k):
-                for i in range(ng):
-                    im = inv_mass[i]
-                    vx = vel[i, 0] + h * (force[i, 0] * im + gx)
-                    vz = vel[i, 1] + h * (force[i, 1] * im + gz)
-                    vel[i, 0] = vx
-                    vel[i, 1] = vz
-                    omega[i] += h * torque[i] * inv_inertia[i]
-                    x = pos[i, 0] + dt * vx
-                    z = pos[i, 1] + dt * vz
-                    pos[i, 0] = x
-                    pos[i, 1] = z
-                    dx = x - xref[i, 0]
-                    dz = z - xref[i, 1]
-                    if not (dx * dx + dz * dz < lim):
-                        need += 1
-                if bpos.shape[0] > 0:
-                    for b in range(bpos.shape[0]):
-                        bpos[b, 0] += dt * bvel[b, 0]
-                        bpos[b, 1] += dt * bvel[b, 1]
-                        bang[b] += dt * bomg[b]
-                    pm(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
-                    for i in range(ng, n):
-                        dx = pos[i, 0] - xref[i, 0]
-                        dz = pos[i, 1] - xref[i, 1]
-                        if not (dx * dx + dz * dz < lim):
-                            need += 1
-                for i in range(ng):
-                    im = inv_mass[i]
-                    vel[i, 0] += h * (force[i, 0] * im + gx)
-                    vel[i, 1] += h * (force[i, 1] * im + gz)
-                    omega[i] += h * torque[i] * inv_inertia[i]
-                if bpos.shape[0] > 0:
-                    bs(ng, pos, force, torque, body, bpos, bforce, btorque)
-            return need
-
-        _LOOPS = (loop_forces, loop_build, loop_integrate)
+        _LOOPS = (loop_forces, loop_build)
     return _LOOPS
 
 
-def profile_step(sim: Simulation, n_steps: int, repeats: int = 600, batches: int = 30) -> Profile:
-    """Time ``run_steps`` (via ``advance``) against ``compute_forces``, ``build_neighbors``, integration.
+def profile_step(sim: Simulation, n_steps: int, batches: int = 30) -> Profile:
+    """Time ``run_steps`` (via ``advance``) and, on the same run's states, its two big kernels.
 
-    Each kernel runs inside a jitted loop on the state reached after the advance:
-    ``compute_forces`` gets ``dt_hist = 0`` and copies of every array it writes,
-    ``build_neighbors`` writes into fresh arrays, the integration replica works on copies,
-    so the state is unchanged. Every figure is the best of ``batches`` short batches
-    (steps: 20 steps without a rebuild), which filters out the time slices other processes
-    take on a shared machine; ``mean_step`` is the plain average over ``n_steps``.
+    Advances ``n_steps`` (mean step, rebuild rate), then ``batches`` times: 20 steps timed
+    (the best batch is the step time), then ``compute_forces`` (``dt_hist = 0``, copies of
+    every array it writes, so the state is unchanged) and ``build_neighbors`` (fresh arrays)
+    called once each on the state reached, less the cost of an empty call. No replica of
+    the integration: it is what remains of the step.
     """
-    from . import kernels  # noqa: F401 - compiled kernels are used through _profiling_loops
-
-    loop_forces, loop_build, loop_integrate = _profiling_loops()
-
-    def best(fn, k, *args):
-        fn(1, *args)  # compile
-        times = []
-        for _ in range(batches):
-            t0 = time.perf_counter()
-            fn(k, *args)
-            times.append((time.perf_counter() - t0) / k)
-        return min(times)
-
+    loop_forces, loop_build = _profiling_loops()
     r0 = sim.n_rebuilds
     t0 = time.perf_counter()
     sim.advance(n_steps)
     mean_step = (time.perf_counter() - t0) / n_steps
     rps = (sim.n_rebuilds - r0) / n_steps
-    # short batches of steps; the best one holds no rebuild (they come every ~200 steps)
-    steps = []
+    n = sim.n_particles
+    c = sim.contact
+
+    def fargs():
+        xw, vw = sim.wall_state()
+        return (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
+                sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius,
+                sim.cmass, sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j,
+                sim.nl_hist.copy(), sim.nl_fn.copy(), sim.nl_ft.copy(), False)
+
+    def bargs():
+        return (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j,
+                sim.nl_hist, sim.nl_fn, sim.nl_ft, np.zeros(n + 1, np.int32), len(sim.nl_j))
+
+    def once(fn, k, args):
+        t0 = time.perf_counter()
+        fn(k, *args)
+        return time.perf_counter() - t0
+
+    loop_forces(1, *fargs())  # compile
+    loop_build(1, *bargs())
+    steps, forces, builds, empty_f, empty_b = [], [], [], [], []
     for _ in range(batches):
         t0 = time.perf_counter()
         sim.advance(20)
         steps.append((time.perf_counter() - t0) / 20)
-    step = min(steps)
-    c = sim.contact
-    xw, vw = sim.wall_state()
-    fargs = (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, sim.bed.box_width, xw, vw,
-             sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius, sim.cmass,
-             sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(),
-             sim.nl_fn.copy(), sim.nl_ft.copy(), False)
-    forces = best(loop_forces, max(1, repeats // batches), *fargs)
-    n = sim.n_particles
-    bargs = (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j, sim.nl_hist,
-             sim.nl_fn, sim.nl_ft, np.zeros(n + 1, np.int32), len(sim.nl_j))
-    rebuild = best(loop_build, max(1, repeats // (10 * batches)), *bargs)
-    g = sim.solver.gravity
-    iargs = (0.0, g[0], g[1], sim.solver.skin, sim.n_grains, sim.pos.copy(), sim.vel.copy(),
-             sim.omega.copy(), sim.force, sim.torque, sim.inv_mass, sim.inv_inertia, sim.body, sim.offs,
-             sim.bpos.copy(), sim.bvel, sim.bang.copy(), sim.bomg, sim.bforce.copy(), sim.btorque.copy(),
-             sim.xref)
-    integrate = best(loop_integrate, max(1, repeats // batches), *iargs)
+        fa, ba = fargs(), bargs()
+        empty_f.append(once(loop_forces, 0, fa))
+        forces.append(once(loop_forces, 1, fa))
+        empty_b.append(once(loop_build, 0, ba))
+        builds.append(once(loop_build, 1, ba))
+    forces_s = max(float(np.median(forces)) - min(empty_f), 0.0)
+    rebuild_s = max(float(np.median(builds)) - min(empty_b), 0.0)
     n_pairs = int(sim.nl_start[n])
     n_contacts = len(ob.contacts(sim, walls=False))
-    return Profile(step, forces, rebuild, integrate, rps, n_pairs / n, n_contacts / n, n, mean_step)
+    return Profile(min(steps), forces_s, rebuild_s, rps, n_pairs / n, n_contacts / n, n, mean_step)
 
 
 # ------------------------------------------------------------------------------ scaling beds

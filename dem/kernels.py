@@ -159,11 +159,12 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
                     j = order[s]
                     if j <= i:
                         continue
-                    if bi >= 0 and body[j] == bi:
+                    ju = np.uint64(j)  # unsigned index: no negative-index wraparound code
+                    if bi >= 0 and body[ju] == bi:
                         continue
-                    dx = xi - pos[j, 0]
-                    dz = zi - pos[j, 1]
-                    cut = ri + radius[j] + skin
+                    dx = xi - pos[ju, 0]
+                    dz = zi - pos[ju, 1]
+                    cut = ri + radius[ju] + skin
                     if dx * dx + dz * dz < cut * cut:
                         if m == cap:
                             cap *= 2
@@ -282,7 +283,7 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
                 fzi += fn * nz + ft * nx
                 ti -= ri * ft
         for k in range(nl_start[i], nl_start[i + 1]):
-            j = nl_j[k]
+            j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
             dx = xi - pos[j, 0]
             dz = zi - pos[j, 1]
             rj = radius[j]

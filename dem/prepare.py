@@ -75,7 +75,11 @@ def deposit(bed: BedParams, seed: int, max_candidates_per_grain: int = 2000
             ) -> tuple[np.ndarray, np.ndarray]:
     """Random non-overlapping grain centres in ``[0, box_width] x [0, fill_height]``.
 
-    Radii are uniform in ``[r_min, r_max]``. Deterministic for a given ``seed``.
+    Radii are uniform in ``[r_min, r_max]``. Deterministic for a given ``seed``. Grains are
+    numbered in space order (rows ``2 r_max`` high from the bottom, left to right in each
+    row), so neighbours in the bed are mostly neighbours in memory and the force pass reads
+    its partners' data from cache: settling compresses the fill region mostly vertically and
+    keeps that order. (Measured on the 4000-grain benchmark bed: see docs/benchmarks.md.)
 
     Returns:
         (positions (n, 2), radii (n,)), m.
@@ -91,7 +95,8 @@ def deposit(bed: BedParams, seed: int, max_candidates_per_grain: int = 2000
     if placed < bed.n_grains:
         raise ValueError(f"only {placed} of {bed.n_grains} grains fit the fill region "
                          f"{bed.box_width} m x {bed.fill_height} m; enlarge fill_height")
-    return out, radii
+    order = np.lexsort((out[:, 0], np.floor(out[:, 1] / (2.0 * bed.r_max))))
+    return out[order], radii[order]
 
 
 def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval: float = 0.01,

@@ -189,7 +189,7 @@ def test_bench_quick_smoke(tmp_path):
     assert re.search(r"grain-steps/s", out.stdout)
     assert re.search(r"design evaluation tiny: [\d.]+ s wall", out.stdout)
     assert re.search(r"peak memory \(RSS\): [\d.]+ MiB", out.stdout)
-    assert list(tmp_path.glob("bed_*_seed0.npz")), "the settled bed must be cached"
+    assert list(tmp_path.glob("bed_*_seed0_*.npz")), "the settled bed must be cached"
 
 
 @pytest.mark.skipif(L.lammps_binary() is None, reason="LAMMPS not installed (extra [bench])")
