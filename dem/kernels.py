@@ -63,12 +63,14 @@ def tangential_force(kt, gamma_t, mu, m_eff, fn, xi_old, vt, dt):
         (F_t, xi): the tangential force along ``t`` (N) and the new history (m).
     """
     xi = xi_old + vt * dt
-    ft = -(kt * xi + m_eff * gamma_t * vt)
+    damp = m_eff * gamma_t * vt
+    ft = -(kt * xi + damp)
     fmax = mu * fn
-    if ft > fmax or ft < -fmax:
-        ft = fmax if ft > 0.0 else -fmax
-        xi = -(ft + m_eff * gamma_t * vt) / kt
-    return ft, xi
+    # written with selects, not branches: sticking or sliding is hard to predict
+    fs = fmax if ft > 0.0 else -fmax
+    xs = -(fs + damp) / kt
+    slide = (ft > fmax) | (ft < -fmax)
+    return (fs if slide else ft), (xs if slide else xi)
 
 
 # --------------------------------------------------------------------------------------------
