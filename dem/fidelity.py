@@ -4,7 +4,8 @@
 bed once at the softest stiffness, then for each k_n (gamma_n rescaled to keep the
 restitution coefficient, dt = t_c/50) re-equilibrates the same bed, places the study's
 No-ring body, releases it, shakes it and prints the largest overlap ratio (release and
-shaking separately, and its 99th percentile over sampled frames), the final sink h, the
+shaking separately, its 99th percentile over sampled frames and the largest sampled value
+per kind of contact: grain-grain, grain-body, floor, side walls), the final sink h, the
 final tilt theta and the wall time. The presets' documentation quotes these tables.
 """
 
@@ -51,13 +52,16 @@ def run_one(preset: Preset, bed: Simulation, gamma: float, duration: float, fram
                         ramp_periods=preset.shake.ramp_periods)
     sim.set_wall_motion(Sinusoid.from_shake(shake))
     ob.mark_shake_start(sim)
-    frames: list[float] = []
+    frames: list[dict[str, float]] = []
     every = max(1, round(1.0 / (frame_rate * sim.dt)))
-    sim.advance(duration=duration, callback=lambda s: frames.append(ob.max_overlap_ratio(s)),
+    sim.advance(duration=duration, callback=lambda s: frames.append(ob.overlap_ratio_by_kind(s)),
                 every=every)
+    largest = [max(f.values()) for f in frames]
+    by_kind = {f"sampled_{k}": max((f[k] for f in frames), default=math.nan) for k in ob.OVERLAP_KINDS}
     return {"kn": preset.contact.kn, "dt": sim.dt, "overlap_release": ovr_release,
             "overlap_shake_max": sim.max_overlap_seen,
-            "overlap_shake_p99": float(np.percentile(frames, 99)) if frames else math.nan,
+            "overlap_shake_p99": float(np.percentile(largest, 99)) if largest else math.nan,
+            **by_kind,
             "h_mm": 1e3 * ob.depth(sim), "theta_deg": math.degrees(ob.tilt(sim)),
             "wall_s": time.perf_counter() - t0}
 
@@ -70,6 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="shaking time, s (preset's)")
     ap.add_argument("--kn", type=float, nargs="+", default=[1.2e4, 1.2e5], help="N/m")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="bed seeds")
+    ap.add_argument("--frame-rate", type=float, default=200.0,
+                    help="overlap sampling rate while shaking, Hz of simulated time (the largest "
+                         "overlap itself is tracked every step)")
     args = ap.parse_args(argv)
     base = get_preset(args.preset)
     kns = sorted(args.kn)
@@ -81,11 +88,13 @@ def main(argv: list[str] | None = None) -> int:
     for seed in args.seeds:
         bed = prepare_bed(with_stiffness(base, kns[0]), seed)
         for kn in kns:
-            r = run_one(with_stiffness(base, kn), bed, args.gamma, duration)
+            r = run_one(with_stiffness(base, kn), bed, args.gamma, duration, args.frame_rate)
             rows.append(r)
             print(f"{seed:4d} {r['kn']:9.3g} {r['dt']:9.2e} {r['overlap_release']:11.4f} "
                   f"{r['overlap_shake_max']:9.4f} {r['overlap_shake_p99']:9.4f} {r['h_mm']:7.2f} "
                   f"{r['theta_deg']:9.2f} {r['wall_s']:7.1f}", flush=True)
+            print("     largest sampled overlap by contact: " + ", ".join(
+                f"{k} {r['sampled_' + k]:.4f}" for k in ob.OVERLAP_KINDS), flush=True)
     if len(args.seeds) > 1:
         print("mean +- std over seeds:")
         for kn in kns:

@@ -68,7 +68,7 @@ def tangential_force(kt, gamma_t, mu, m_eff, fn, xi_old, vt, dt):
     fmax = mu * fn
     # written with selects, not branches: sticking or sliding is hard to predict
     fs = fmax if ft > 0.0 else -fmax
-    xs = -(fs + damp) / kt
+    xs = -(fs + damp) * (1.0 / kt)  # 1/kt is loop-invariant: hoisted, no division per contact
     slide = (ft > fmax) | (ft < -fmax)
     return (fs if slide else ft), (xs if slide else xi)
 
@@ -235,14 +235,6 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
     max_ovr = 0.0
     arg = -1
     xr = xw + box_w
-    longest = 0
-    for i in range(n):
-        longest = max(longest, nl_start[i + 1] - nl_start[i])
-    ck = np.empty(longest, np.int64)
-    cj = np.empty(longest, np.uint64)
-    cdx = np.empty(longest)
-    cdz = np.empty(longest)
-    crsq = np.empty(longest)
     for i in range(n):
         xi = pos[i, 0]
         zi = pos[i, 1]
@@ -292,34 +284,16 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
                 fxi += fn * nx - ft * nz
                 fzi += fn * nz + ft * nx
                 ti -= ri * ft
-        # pass 1, branch-free: distance test of every listed pair; the touching ones are
-        # compacted into small buffers (whether a listed pair touches is a coin flip the
-        # branch predictor loses), the others' histories cleared.
-        m = 0
         for k in range(nl_start[i], nl_start[i + 1]):
             j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
             dx = xi - pos[j, 0]
             dz = zi - pos[j, 1]
-            rs = ri + radius[j]
-            rsq = dx * dx + dz * dz
-            touch = rsq < rs * rs
-            hk = nl_hist[k]
-            nl_hist[k] = hk if touch else 0.0
-            ck[m] = k
-            cj[m] = j
-            cdx[m] = dx
-            cdz[m] = dz
-            crsq[m] = rsq
-            m += np.int64(touch)
-        # pass 2: the contact law on the touching pairs, in list order
-        for q in range(m):
-            k = ck[q]
-            j = cj[q]
-            dx = cdx[q]
-            dz = cdz[q]
-            rsq = crsq[q]
             rj = radius[j]
             rs = ri + rj
+            rsq = dx * dx + dz * dz
+            if rsq >= rs * rs:
+                nl_hist[k] = 0.0
+                continue
             r = math.sqrt(rsq)
             rinv = 1.0 / r
             nx = dx * rinv

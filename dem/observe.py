@@ -90,13 +90,32 @@ def contacts(sim: Simulation, walls: bool = True) -> Contacts:
     return Contacts(i, j, fn, ft, normal, point, overlap)
 
 
+def _overlap_ratios(sim: Simulation, c: Contacts) -> np.ndarray:
+    rj = np.where(c.j >= 0, sim.radius[np.maximum(c.j, 0)], np.inf)
+    return c.overlap / np.minimum(sim.radius[c.i], rj)
+
+
 def max_overlap_ratio(sim: Simulation) -> float:
     """Largest current ``delta / min(r_i, r_j)`` over all contacts (walls: ``delta / r_i``)."""
     c = contacts(sim)
-    if len(c) == 0:
-        return 0.0
-    rj = np.where(c.j >= 0, sim.radius[np.maximum(c.j, 0)], np.inf)
-    return float(np.max(c.overlap / np.minimum(sim.radius[c.i], rj)))
+    return float(np.max(_overlap_ratios(sim, c))) if len(c) else 0.0
+
+
+OVERLAP_KINDS = ("grain-grain", "grain-body", "grain-floor", "grain-side-wall")
+
+
+def overlap_ratio_by_kind(sim: Simulation) -> dict[str, float]:
+    """Largest current ``delta / min(r_i, r_j)`` for each kind of contact (0 where none).
+
+    Kinds: :data:`OVERLAP_KINDS`. For a grain touching a body, ``min(r_i, r_j)`` is the body's
+    lattice particle radius (0.5 mm for the study's bodies).
+    """
+    c = contacts(sim)
+    ratio = _overlap_ratios(sim, c)
+    ng = sim.n_grains
+    body = (c.i >= ng) | (c.j >= ng)
+    masks = (~body & (c.j >= 0), body, c.j == WALL_FLOOR, (c.j == WALL_LEFT) | (c.j == WALL_RIGHT))
+    return {k: float(ratio[m].max()) if m.any() else 0.0 for k, m in zip(OVERLAP_KINDS, masks, strict=True)}
 
 
 # -------------------------------------------------------------------------------- bodies
