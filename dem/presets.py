@@ -40,9 +40,10 @@ FAST = make_preset(
     ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
     description="Default for design search: kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
                 "8.5e-7 s), 1000 grains in a 12 cm box (bed ~5 cm deep), 1 s (5 periods).",
-    trades="kn 1000x softer: overlaps are ~0.5% of r_min typically but reach 2% (99th "
-           "percentile) and ~9% (largest, at intruder and wall impacts) while shaking at "
-           "Gamma = 1.5 (python -m dem.fidelity; 1% everywhere needs kn ~ 1e6, 10x the cost); "
+    trades="kn 1000x softer: overlaps are ~0.5% of r_min typically but reach 2-3% (99th "
+           "percentile) and 8-12% (largest, brief impacts on grains, the intruder and the "
+           "walls) while shaking at Gamma = 1.5 (python -m dem.fidelity; 1% everywhere needs "
+           "kn ~ 1e6, 10x the cost; final sink within the bed-to-bed scatter of kn = 1.2e5); "
            "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
            "h and theta are early-time values. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
