@@ -101,14 +101,24 @@ def test_block_slides_on_incline_above_mu(tan_alpha):
 
 
 # ------------------------------------------------------------------------ single grain, incline
-@pytest.mark.parametrize("tan_alpha", [0.3, 0.9])
-def test_grain_rolls_without_slip_below_limit(tan_alpha):
-    """tan a = 0.9 < 7/2 mu = 1.05 rolls, although tan a > mu: rolling needs less friction."""
+def grain_on_incline(tan_alpha):
+    """One grain released at rest on an incline of slope ``tan_alpha``, traced for 0.03 s.
+
+    Returns:
+        (sim at the end, alpha rad, t s, down-slope velocity m/s, rotation rate rad/s), the
+        last three 100 samples each.
+    """
     alpha = math.atan(tan_alpha)
     contact = contact_params(KN, 0.5, grain_mass(R), mu=MU)
     sim = single_grain(contact, incline_gravity(alpha))
-    out = trace(sim, 0.03, 100, lambda s: (s.time, s.vel[0, 0], s.omega[0]))
-    t, v, w = out.T
+    t, v, w = trace(sim, 0.03, 100, lambda s: (s.time, s.vel[0, 0], s.omega[0])).T
+    return sim, alpha, t, v, w
+
+
+@pytest.mark.parametrize("tan_alpha", [0.3, 0.9])
+def test_grain_rolls_without_slip_below_limit(tan_alpha):
+    """tan a = 0.9 < 7/2 mu = 1.05 rolls, although tan a > mu: rolling needs less friction."""
+    _, alpha, t, v, w = grain_on_incline(tan_alpha)
     a = fitted_acceleration(t[3:], v[3:])
     a_law = 5.0 / 7.0 * G * math.sin(alpha)
     slip = np.abs(v + R * w)  # contact-point velocity (floor at rest)
@@ -120,11 +130,7 @@ def test_grain_rolls_without_slip_below_limit(tan_alpha):
 
 @pytest.mark.parametrize("tan_alpha", [1.2, 2.0])
 def test_grain_slides_above_rolling_limit(tan_alpha):
-    alpha = math.atan(tan_alpha)
-    contact = contact_params(KN, 0.5, grain_mass(R), mu=MU)
-    sim = single_grain(contact, incline_gravity(alpha))
-    out = trace(sim, 0.03, 100, lambda s: (s.time, s.vel[0, 0], s.omega[0]))
-    t, v, w = out.T
+    sim, alpha, t, v, w = grain_on_incline(tan_alpha)
     a = fitted_acceleration(t[3:], v[3:])
     alpha_dot = fitted_acceleration(t[3:], w[3:])
     a_law = G * (math.sin(alpha) - MU * math.cos(alpha))
