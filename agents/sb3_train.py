@@ -43,7 +43,6 @@ from .common import (
 )
 
 ALGOS = ("ppo", "sac")
-ENV_ID = "shake_env/FoundationDesign-v0"
 
 
 @dataclass
@@ -112,9 +111,9 @@ def _make_env(env_kwargs: dict[str, Any]):
     limit_threads()
     import gymnasium as gym
 
-    import shake_env  # noqa: F401  (registers the env)
+    import shake_env  # registers the env
 
-    return gym.make(ENV_ID, **env_kwargs)
+    return gym.make(shake_env.ENV_ID, **env_kwargs)
 
 
 def make_vec_env(config: TrainConfig):
