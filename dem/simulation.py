@@ -9,7 +9,7 @@ snapshots) is built on its public methods.
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
+from collections.abc import Callable, Iterable, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -257,14 +257,24 @@ class Simulation:
     # ---------------------------------------------------------------- running
     def advance(self, n_steps: int | None = None, duration: float | None = None,
                 callback: Callable[[Simulation], None] | None = None, every: int | None = None,
+                *, at: Sequence[tuple[Iterable[int], Callable[[Simulation], None]]] = (),
                 progress: bool = False, desc: str = "simulating") -> None:
         """Advance by ``n_steps`` steps or by ``duration`` simulated seconds.
+
+        Callbacks only read the state between kernel chunks; they never change the
+        trajectory (a run with callbacks is bitwise the run without them).
 
         Args:
             n_steps: number of steps (exclusive with ``duration``).
             duration: simulated time, s; rounded to a whole number of steps.
-            callback: called as ``callback(sim)`` after every ``every`` steps.
+            callback: called as ``callback(sim)`` whenever the global step count
+                ``sim.step`` is a multiple of ``every``.
             every: callback interval in steps (required with ``callback``).
+            at: ``(steps, fn)`` pairs for irregular schedules (e.g. samples at the step
+                nearest ``k / rate``): ``fn(sim)`` is called after each listed step, counted
+                from the start of this call; steps outside ``1 .. n_steps`` are ignored.
+                At a step that several schedules share, ``callback`` comes first, then the
+                pairs in the order given.
             progress: show a tqdm progress bar.
             desc: progress bar label.
 
@@ -281,23 +291,35 @@ class Simulation:
             raise ValueError(f"n_steps = {n_steps} must be >= 0")
         if callback is not None and (every is None or every < 1):
             raise ValueError("callback needs every >= 1 (steps between calls)")
+        schedule: dict[int, list[Callable[[Simulation], None]]] = {}
+        for steps, fn in at:
+            for k in sorted({int(k) for k in steps if 0 < k <= n_steps}):
+                schedule.setdefault(k, []).append(fn)
+        stops = sorted(schedule)
         bar = None
         if progress:
             from tqdm.auto import tqdm
             bar = tqdm(total=n_steps, desc=desc, unit="step", unit_scale=True, leave=False)
         done = 0
+        nxt = 0
         try:
             while done < n_steps:
                 chunk = min(n_steps - done, CHUNK_STEPS)
                 if callback is not None:
                     to_cb = every - (self.step % every) if self.step % every else every
                     chunk = min(chunk, to_cb)
+                if nxt < len(stops):
+                    chunk = min(chunk, stops[nxt] - done)
                 self._run(chunk)
                 done += chunk
                 if bar is not None:
                     bar.update(chunk)
                 if callback is not None and self.step % every == 0:
                     callback(self)
+                if nxt < len(stops) and stops[nxt] == done:
+                    for fn in schedule[done]:
+                        fn(self)
+                    nxt += 1
         finally:
             if bar is not None:
                 bar.close()

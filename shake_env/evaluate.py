@@ -130,25 +130,6 @@ def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) ->
     return body.mass_for_density(density_ratio * rho_eff * d_mean), rho_eff
 
 
-def _advance_with_events(sim: dem.Simulation, n_steps: int, events: list[tuple[list[int], Any]],
-                         bar=None) -> None:
-    """Advance ``n_steps``, calling ``fn(rel_step)`` at each listed step (relative to now, sorted)."""
-    queues = [[k for k in steps if 0 < k <= n_steps] for steps, _ in events]
-    pos = [0] * len(events)
-    done = 0
-    while done < n_steps:
-        target = min([n_steps] + [q[i] for q, i in zip(queues, pos, strict=True) if i < len(q)])
-        if target > done:
-            sim.advance(n_steps=target - done)
-            if bar is not None:
-                bar.update(target - done)
-            done = target
-        for e, (_, fn) in enumerate(events):
-            if pos[e] < len(queues[e]) and queues[e][pos[e]] == done:
-                fn(done)
-                pos[e] += 1
-
-
 def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
     """Release and settle the placed body (:func:`dem.release_and_settle`), recording frames.
 
@@ -241,26 +222,18 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         sample_steps = [round(k / (sample_rate * sim.dt)) for k in range(1, n_samples + 1)]
         ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
 
-        def sample(rel):
-            ts.append(rel * sim.dt)
+        def sample(_):
+            ts.append((sim.step - shake_step) * sim.dt)
             hs.append(ob.depth(sim))
             ths.append(ob.tilt(sim))
 
-        events = [(sample_steps, sample)]
+        shake_step = sim.step
+        at = [(sample_steps, sample)]
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
-            frames = list(range(k_frame, n_steps + 1, k_frame))
-            events.append((frames, lambda _: recorder.frame(sim, "shake")))
-        bar = None
-        if progress:
-            from tqdm.auto import tqdm
-            bar = tqdm(total=n_steps, desc="shaking", unit="step", unit_scale=True, leave=False)
-        try:
-            _advance_with_events(sim, n_steps, events, bar)
-        finally:
-            if bar is not None:
-                bar.close()
+            at.append((range(k_frame, n_steps + 1, k_frame), lambda s: recorder.frame(s, "shake")))
+        sim.advance(n_steps=n_steps, at=at, progress=progress, desc="shaking")
     except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
         msg = f"{exc} [while evaluating {where}]"
         if isinstance(exc, dem.SimulationUnstable):

@@ -101,3 +101,29 @@ def test_deposit_deterministic():
     p1, r1 = dem.deposit(bed, 11)
     p2, r2 = dem.deposit(bed, 11)
     assert np.array_equal(p1, p2) and np.array_equal(r1, r2)
+
+
+def test_scheduled_callbacks_fire_at_their_steps_and_leave_the_trajectory_alone():
+    plain, sched = run_small(6), run_small(6)
+    n, start = 700, sched.step
+    calls = []
+    plain.advance(n)
+    sched.advance(n, callback=lambda s: calls.append(("every", s.step - start)), every=250,
+                  at=[([0, 3, 500, 500, 10, n + 5], lambda s: calls.append(("a", s.step - start))),
+                      (range(100, n + 1, 250), lambda s: calls.append(("b", s.step - start)))])
+    cb_steps = [k for k in range(1, n + 1) if (start + k) % 250 == 0]
+    expected = sorted([("every", k) for k in cb_steps] + [("a", k) for k in (3, 10, 500)]
+                      + [("b", k) for k in (100, 350, 600)],
+                      key=lambda c: (c[1], ("every", "a", "b").index(c[0])))
+    assert calls == expected
+    # the dynamic state is bitwise the same; the observers' force buffers (wfn, wft, nl_fn,
+    # nl_ft) are written on a chunk's last step and only meaningful on active contacts
+    dynamic = [a for a in STATE if a not in ("wfn", "wft", "nl_fn", "nl_ft")]
+    m = int(plain.nl_start[-1])
+    for name in dynamic:
+        x, y = getattr(plain, name), getattr(sched, name)
+        if name in NL:
+            x, y = x[:m], y[:m]
+        assert np.array_equal(x, y), name
+    cp, cs = ob.contacts(plain), ob.contacts(sched)
+    assert len(cp) > 0 and np.array_equal(cp.fn, cs.fn) and np.array_equal(cp.ft, cs.ft)
