@@ -38,7 +38,7 @@ from .body import rectangle_body
 from .motion import Sinusoid, WallMotion
 from .params import BedParams, Preset, ShakeParams, params_hash
 from .prepare import deposit, place_body, prepare_bed, release_and_settle
-from .presets import get_preset, make_preset
+from .presets import PRESETS, get_preset, make_preset
 from .simulation import Simulation
 from .snapshot import load as load_snapshot
 from .snapshot import save as save_snapshot
@@ -815,6 +815,15 @@ def _int_list(text: str) -> list[int]:
     return [_positive_int(t) for t in text.split(",") if t.strip()]
 
 
+def _preset_list(text: str) -> list[str]:
+    """Argparse type: comma-separated preset names (``"fast,tiny"``)."""
+    names = [t.strip() for t in text.split(",") if t.strip()]
+    for n in names:
+        if n not in PRESETS:
+            raise argparse.ArgumentTypeError(f"unknown preset {n!r}; known presets: {', '.join(PRESETS)}")
+    return names
+
+
 def main(argv: list[str] | None = None) -> int:
     """Command-line entry point (``python -m dem.bench --help``)."""
     ap = argparse.ArgumentParser(prog="python -m dem.bench", description=__doc__.split("\n\n")[0])
@@ -826,12 +835,15 @@ def main(argv: list[str] | None = None) -> int:
                     help="shaking (s) before the timed steps, past the ramp (default 0.2; cached)")
     ap.add_argument("--presets", action="store_true",
                     help="also per preset: evaluation wall time and largest overlap at Gamma = 1.5")
+    ap.add_argument("--eval-presets", type=_preset_list, default=None,
+                    help="comma-separated presets for the evaluations and --presets "
+                         "(default fast,tiny; --quick: tiny)")
     ap.add_argument("--scaling", action="store_true", help="throughput at N = 1000 ... 64000")
     ap.add_argument("--scaling-n", type=_int_list, default=[1000, 4000, 16000, 64000],
                     help="grain counts for --scaling")
     ap.add_argument("--workers", type=_int_list, default=None,
                     help="e.g. 1,2: evaluations/hour with spawn workers")
-    ap.add_argument("--workers-preset", default="tiny", choices=["tiny", "fast", "paper"],
+    ap.add_argument("--workers-preset", default="tiny", choices=sorted(PRESETS),
                     help="preset for --workers")
     ap.add_argument("--evals-per-worker", type=_positive_int, default=2,
                     help="evaluations per worker for --workers")
@@ -875,8 +887,8 @@ def main(argv: list[str] | None = None) -> int:
         for line in prof.lines():
             print("  " + line)
     print(f"  state: {state_bytes(sim) / sim.n_grains:.0f} bytes/grain ({_mib(state_bytes(sim))})")
+    names = a.eval_presets or (["tiny"] if quick else ["fast", "tiny"])
     if not a.no_eval:
-        names = ["tiny"] if quick else ["fast", "tiny"]
         for name in names:
             p = get_preset(name)
             cached_bed(p, 0, a.cache)
@@ -885,7 +897,7 @@ def main(argv: list[str] | None = None) -> int:
                   f"{ev.steps} steps; h = {ev.depth * 1e3:.2f} mm, theta = {math.degrees(ev.tilt):.2f} deg)"
                   f"  [{ev.load}]")
     if a.presets:
-        for name in ["tiny"] if quick else ["fast", "tiny"]:
+        for name in names:
             p = get_preset(name)
             ev = evaluate_design(p, 0, a.cache, gamma=1.5)
             print(f"  preset {name}: largest overlap ratio while shaking at Gamma = 1.5: "
