@@ -7,11 +7,10 @@ seen during deposition: 3.3 %). Frictional (mu = 0.3) polydisperse disks jam bet
 loose packing (~0.76-0.80) and random close packing (~0.84-0.85); the band below is
 [0.76, 0.86].
 
-The preset's settling threshold (1e-6 J) stops the run while the bed still bounces: the floor
-then carries 80 % (seed 0), 89 % and 90 % (seeds 1, 2) of the weight. With 1e-7 J (the
-study's value) it is 101 %, 99 %, 109 %, for ~0.4 s more wall time. Static laws are therefore
-checked on the bed settled on to KE < 1e-9 J (fixture ``tiny_bed_at_rest``), and the prepared
-bed's weight balance is an expected failure until the preset changes (reported to the lead).
+The grains are nearly elastic (e = 0.99999), so at the preset's settling threshold (1e-7 J,
+the study's value) the bed still rings: the instantaneous floor load swings by tens of
+percent and only its time average is the weight (``test_prepared_bed_carries_its_weight``).
+Static laws are checked on the bed settled on to KE < 1e-9 J (fixture ``tiny_bed_at_rest``).
 
 Stress: ``-sigma_zz`` from ``observe.stress_field`` (slab-thickness convention d_mean, like
 rho_eff) in 6 horizontal layers over the central 8 cm; fitted against depth it grows at

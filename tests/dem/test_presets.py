@@ -1,0 +1,40 @@
+"""Every preset keeps what the study fixes and changes only what its ``trades`` say.
+
+Contract (SPEC sections 3 and 8): softer presets keep the contact law's form and every
+dimensionless ratio: k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3 for grains and walls,
+the restitution coefficient of every pair (the study's gamma_n = 12 1/s at 1.2e7 N/m,
+rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff, and the
+grain size distribution and density.
+"""
+
+from __future__ import annotations
+
+import pytest
+
+import dem
+
+PAPER = dem.get_preset("paper")
+
+
+@pytest.mark.parametrize("name", sorted(dem.PRESETS))
+def test_preset_keeps_the_studys_ratios(name):
+    p = dem.get_preset(name)
+    c, b = p.contact, p.bed
+    assert c.kt / c.kn == pytest.approx(2.0 / 7.0, rel=1e-12)
+    assert c.gamma_t / c.gamma_n == pytest.approx(0.1, rel=1e-12)
+    assert c.mu == c.mu_wall == 0.3
+    assert (b.r_min, b.r_max, b.density) == (PAPER.bed.r_min, PAPER.bed.r_max, PAPER.bed.density)
+    for r_i, r_j in ((b.r_min, b.r_min), (b.r_min, b.r_max), (b.r_max, b.r_max)):
+        m = dem.reduced_mass(b.grain_mass(r_i), b.grain_mass(r_j))
+        e_study = dem.restitution(1.2e7, m, 12.0)
+        assert dem.restitution(c.kn, m, c.gamma_n) == pytest.approx(e_study, rel=1e-12)
+    tc = dem.contact_time(c.kn, dem.smallest_m_eff(b), c.gamma_n, "study")
+    assert p.solver.dt == pytest.approx(tc / 50.0, rel=1e-12)
+    assert p.description and p.trades
+
+
+def test_paper_is_the_study():
+    c = PAPER.contact
+    assert (c.kn, c.gamma_n) == (1.2e7, 12.0) and c.gamma_t == pytest.approx(1.2, rel=1e-12)
+    assert (PAPER.bed.n_grains, PAPER.bed.box_width) == (4000, 0.30)
+    assert (PAPER.shake.frequency, PAPER.shake.duration) == (5.0, 8.0)
