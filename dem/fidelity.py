@@ -1,7 +1,7 @@
 """Stiffness check of a preset: how do its key outputs move when k_n is raised?
 
 ``python -m dem.fidelity --preset fast --gamma 1.5 --kn 1.2e4 1.2e5`` settles the preset's
-bed once at the softest stiffness, then for each k_n (gamma_n rescaled to keep the
+bed once at the softest stiffness (or ``--bed-kn``), then for each k_n (gamma_n rescaled to keep the
 restitution coefficient, dt = t_c/50) re-equilibrates the same bed, places the study's
 No-ring body, releases it, shakes it and prints the largest overlap ratio (release and
 shaking separately, its 99th percentile over sampled frames and the largest sampled value
@@ -197,6 +197,9 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--duration", type=float, default=None, help="shaking time, s (preset's)")
     ap.add_argument("--kn", type=float, nargs="+", default=[1.2e4, 1.2e5], help="N/m")
     ap.add_argument("--seeds", type=int, nargs="+", default=[0], help="bed seeds")
+    ap.add_argument("--bed-kn", type=float, default=None,
+                    help="stiffness the beds are prepared at, N/m (default: the smallest --kn); "
+                         "e.g. --kn 4e6 --bed-kn 1.2e4 runs only 4e6 on the beds of the other tables")
     ap.add_argument("--frame-rate", type=float, default=200.0,
                     help="overlap sampling rate while shaking, Hz of simulated time (the largest "
                          "overlap itself is tracked every step)")
@@ -212,7 +215,7 @@ def main(argv: list[str] | None = None) -> int:
           f"{'p99 shake':>9} {'h mm':>7} {'theta deg':>9} {'wall s':>7}")
     rows = []
     for seed in args.seeds:
-        bed = prepare_bed(with_stiffness(base, kns[0]), seed)
+        bed = prepare_bed(with_stiffness(base, kns[0] if args.bed_kn is None else args.bed_kn), seed)
         for kn in kns:
             r = run_one(with_stiffness(base, kn), bed, args.gamma, duration, args.frame_rate,
                         args.events)
