@@ -82,7 +82,7 @@ class StudyConfig:
     method: str = "cma"
     """optimiser: cma, tpe, nsga2, random or grid"""
     preset: str = "fast"
-    """DEM preset passed to ``shake_env.evaluate`` (tiny, fast, paper)"""
+    """DEM preset passed to ``shake_env.evaluate`` (a name in ``dem.PRESETS``: fast, tiny, strict, paper)"""
     scenario: str = "study-gamma-1.0"
     """named scenario of ``shake_env.SCENARIOS``"""
     budget: int = 24

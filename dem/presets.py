@@ -4,6 +4,8 @@
   in a 30 cm box, 8 s of shaking: ~3e8 steps, for big machines.
 - ``fast``: the default for design search (one evaluation <= 60 s here).
 - ``tiny``: tests and smoke runs (one evaluation <= 5 s here after compilation).
+- ``strict``: the ``fast`` bed and shaking at the stiffness that keeps the largest overlap
+  below 1 % of r_min at Gamma = 1.5 (measured), for checking ``fast``'s results.
 
 Softer presets keep the contact law's form and every dimensionless ratio the study fixes:
 k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3, the restitution coefficient of every pair
@@ -57,7 +59,20 @@ TINY = make_preset(
            "intruder is tall, one period: for code paths, not for physics",
     max_overlap_ratio=0.35, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=1.0)
 
-PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY)}
+STRICT = make_preset(
+    "strict", 4.0e6, FAST.bed, FAST.shake,
+    description="The fast bed and shaking (1000 grains, 12 cm box, 1 s) with kn = 4e6 N/m "
+                "(3x softer than the study, dt = t_c/50 = 4.7e-8 s): the largest overlap stays "
+                "below 1 % of r_min while shaking at Gamma = 1.5, as issue 2 asks of fast. For "
+                "checking fast's results, not for search: one evaluation takes minutes.",
+    trades="everything fast trades except the stiffness (box 12 cm, bed ~5 cm, 5 periods); "
+           "kn 3x softer than the study: the largest overlap at Gamma = 1.5 is 0.55-0.69 % of "
+           "min(r_i, r_j) on 4 beds (grains hitting the intruder at 1.9-3 m/s; python -m "
+           "dem.fidelity --kn 4e6 --bed-kn 1.2e4 --events 0.005); 18x the steps of fast. The "
+           "overlap guard is 10 % of r_min",
+    max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY, STRICT)}
 
 
 def get_preset(name: str) -> Preset:

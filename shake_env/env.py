@@ -105,7 +105,7 @@ class FoundationDesignEnv(gym.Env):
     ```
 
     - ``scenario``: name, :class:`Scenario` or a sequence of them (drawn uniformly).
-    - ``preset``: "fast" (default), "tiny", "paper" or a :class:`dem.Preset`.
+    - ``preset``: "fast" (default), "tiny", "strict", "paper" or a :class:`dem.Preset`.
     - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
     - ``width_mm``, ``aspect_ratio_range``, ``leg_height_range_mm``, ``leg_width_range_mm``,
       ``leg_inset_range_mm``: the design ranges (checked so every action is valid).

@@ -156,7 +156,7 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             scenario with ranges or lists is resolved with ``scenario_rng`` (default
             ``numpy.random.default_rng(seed)``).
         seed: bed seed (>= 0): which settled bed of the preset.
-        preset: "fast" (default), "tiny", "paper" or a :class:`dem.Preset`.
+        preset: "fast" (default), "tiny", "strict", "paper" or a :class:`dem.Preset`.
         cache_dir: settled-bed cache folder (default ``$SHAKE_ENV_CACHE`` or
             ``~/.cache/shake_env/beds``).
         recorder: optional recorder (see :class:`Recorder`), e.g. ``shake_env.viz.RerunRecorder``.

@@ -31,7 +31,7 @@ def seed_list(text: str) -> tuple[int, ...]:
 
 def add_common(p: argparse.ArgumentParser) -> None:
     """Options shared by ``optimize`` and ``train``."""
-    p.add_argument("--preset", default="fast", help="DEM preset: tiny, fast (default), paper")
+    p.add_argument("--preset", default="fast", help="DEM preset: fast (default), tiny, strict, paper")
     p.add_argument("--scenario", default="study-gamma-1.0",
                    help="named scenario (default study-gamma-1.0: sinusoid, Gamma = 1, 5 Hz)")
     p.add_argument("--workers", type=int, default=None,
