@@ -43,9 +43,11 @@ FAST = make_preset(
     description="Default for design search: kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
                 "8.5e-7 s), 1000 grains in a 12 cm box (bed ~5 cm deep), 1 s (5 periods).",
     trades="kn 1000x softer: overlaps are ~0.5% of r_min typically but reach 2-3% (99th "
-           "percentile) and 8-12% (largest, brief impacts on grains, the intruder and the "
-           "walls) while shaking at Gamma = 1.5 (python -m dem.fidelity; 1% everywhere needs "
-           "kn ~ 1e6, 10x the cost; final sink within the bed-to-bed scatter of kn = 1.2e5); "
+           "percentile) and 8-12% (largest: impacts of grains splashed at 2-4 m/s on grains, "
+           "the intruder and the walls) while shaking at Gamma = 1.5 (python -m dem.fidelity "
+           "--events 0.04). 1% on every bed needs kn ~ 4e6 (the strict preset, 13x the wall "
+           "time); final sink within the bed-to-bed scatter of strict's (15.5 vs 16.2 mm, "
+           "scatter 1.3 mm, 4 beds); "
            "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
            "h and theta are early-time values. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
@@ -64,12 +66,12 @@ STRICT = make_preset(
     description="The fast bed and shaking (1000 grains, 12 cm box, 1 s) with kn = 4e6 N/m "
                 "(3x softer than the study, dt = t_c/50 = 4.7e-8 s): the largest overlap stays "
                 "below 1 % of r_min while shaking at Gamma = 1.5, as issue 2 asks of fast. For "
-                "checking fast's results, not for search: one evaluation takes minutes.",
+                "checking fast's results, not for search: one evaluation takes ~7 min.",
     trades="everything fast trades except the stiffness (box 12 cm, bed ~5 cm, 5 periods); "
            "kn 3x softer than the study: the largest overlap at Gamma = 1.5 is 0.55-0.69 % of "
            "min(r_i, r_j) on 4 beds (grains hitting the intruder at 1.9-3 m/s; python -m "
-           "dem.fidelity --kn 4e6 --bed-kn 1.2e4 --events 0.005); 18x the steps of fast. The "
-           "overlap guard is 10 % of r_min",
+           "dem.fidelity --kn 4e6 --bed-kn 1.2e4 --events 0.005); 18x the shaking steps of "
+           "fast, one evaluation 431 s against 33 s. The overlap guard is 10 % of r_min",
     max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY, STRICT)}
