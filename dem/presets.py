@@ -48,7 +48,8 @@ FAST = make_preset(
            "--events 0.04). 1% on every bed needs kn ~ 4e6 (the strict preset, 13x the wall "
            "time); final sink within the bed-to-bed scatter of strict's (15.5 vs 16.2 mm, "
            "scatter 1.3 mm, 4 beds); "
-           "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
+           "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm (tall buildings, aspect "
+           "ratio >= 1.5, fall against its side walls); 5 periods instead of 40, so "
            "h and theta are early-time values. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
 

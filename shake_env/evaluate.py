@@ -130,6 +130,15 @@ def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) ->
     return body.mass_for_density(density_ratio * rho_eff * d_mean), rho_eff
 
 
+def _on_side_wall(sim: dem.Simulation, i: int) -> bool:
+    """Whether particle ``i`` is a body member overlapping a side wall now."""
+    if not sim.n_grains <= i < sim.n_particles:
+        return False
+    xw, _ = sim.wall_state()
+    x, r = float(sim.pos[i, 0]), float(sim.radius[i])
+    return x - xw < r or xw + sim.bed.box_width - x < r
+
+
 def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
     """Release and settle the placed body (:func:`dem.release_and_settle`), recording frames.
 
@@ -171,7 +180,9 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
     Raises:
         ValueError: invalid design, scenario, seed, preset or a design too wide for the box.
         dem.SimulationUnstable, dem.SettlingTimeout: the run failed; the message names the
-            design, scenario, seed and preset.
+            design, scenario, seed and preset. ``reason == "body-wall"``: the building
+            tilted into a side wall (tall designs on the narrow ``fast`` box) and the impact
+            overlap passed the guard.
     """
     return run_evaluation(design, scenario, seed, preset, cache_dir=cache_dir, recorder=recorder,
                           sample_rate=sample_rate, progress=progress, reward=reward,
@@ -203,6 +214,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     motion = sc.wall_motion(p)
     duration = sc.shake_duration(p)
     where = f"{design.describe()}, scenario {sc.name!r}, seed {seed}, preset {p.name!r}"
+    sim = None
     try:
         sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
         mass, rho_eff = body_mass(sim, body, sc.density_ratio)
@@ -237,7 +249,14 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
         msg = f"{exc} [while evaluating {where}]"
         if isinstance(exc, dem.SimulationUnstable):
-            raise dem.SimulationUnstable(msg, time=exc.time, particle=exc.particle, reason=exc.reason,
+            reason = exc.reason
+            if reason == "overlap" and sim is not None and _on_side_wall(sim, exc.particle):
+                reason = "body-wall"
+                msg = (f"the building tilted into a side wall of the {p.bed.box_width * 1e3:g} mm box "
+                       f"(tilt {math.degrees(ob.tilt(sim)):.1f} deg at t = {exc.time:.4g} s), where its "
+                       f"impact overlap passed the preset's guard; a box this narrow cannot hold the "
+                       f"design's fall (a wider box or a smaller aspect_ratio can). {msg}")
+            raise dem.SimulationUnstable(msg, time=exc.time, particle=exc.particle, reason=reason,
                                          value=exc.value) from exc
         raise dem.SettlingTimeout(msg) from exc
 

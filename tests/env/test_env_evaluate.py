@@ -79,6 +79,22 @@ def test_unstable_run_names_design_and_scenario(tmp_path, short):
         evaluate(Design.ring(), short, preset=brittle, cache_dir=tmp_path)
 
 
+def test_building_falling_into_a_side_wall_is_named(tmp_path, short):
+    """A tall (AR 2) flat building in a 6 cm box at Gamma = 1.5 topples into a side wall;
+    the soft springs let its impact overlap pass the guard. The error says so (reason
+    "body-wall") instead of reading as a numerical failure of the bed, and only then."""
+    narrow = TINY.replace(name="tiny-narrow", **{"bed.box_width": 0.06, "bed.n_grains": 150,
+                                                  "bed.fill_height": 0.1})
+    with pytest.raises(dem.SimulationUnstable, match="tilted into a side wall of the 60 mm box") as err:
+        evaluate(Design(aspect_ratio=2.0, leg_height_mm=0.0), "study-gamma-1.5", preset=narrow,
+                 cache_dir=tmp_path)
+    assert err.value.reason == "body-wall" and err.value.particle >= 150
+    brittle = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
+    with pytest.raises(dem.SimulationUnstable) as err:
+        evaluate(Design.ring(), short, preset=brittle, cache_dir=tmp_path)
+    assert err.value.reason == "overlap"
+
+
 def test_reward_config():
     m = {"final_tilt_deg": -4.0, "final_sink_mm": -1.0, "n_particles": 1681.0}
     rc = RewardConfig(w_tilt=2.0, theta_ref_deg=8.0, w_material=1.0)
