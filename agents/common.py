@@ -17,6 +17,9 @@ column                 meaning
 ``method``             ``cma`` / ``tpe`` / ``nsga2`` / ``random`` / ``grid`` / ``reference``
                        / ``campaign``
 ``status``             ``ok`` or ``failed`` (the simulation raised; ``error`` says why)
+``failure``            for failed rows: ``unstable-overlap``, ``unstable-nan``,
+                       ``unstable-body-wall`` (the building tilted into a side wall),
+                       ``SettlingTimeout`` or ``ValueError``
 ``action_<i>``         the candidate's action vector (empty for named designs)
 ``design_*``, metrics  everything ``Result.to_dict()`` returns: design fields, metrics by
                        name (``final_tilt_deg``, ``max_tilt_deg``, ``final_sink_mm``,
@@ -492,7 +495,9 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
             save_series(res, series_dir)
     except (dem.DemError, ValueError) as exc:  # the engine refused the run: the row says why
         row = design_fields(design)
-        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None)
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
+                   failure=(f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable)
+                            else type(exc).__name__))
     for key in ("scenario", "seed", "preset"):
         row.setdefault(key, task[key])
     row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})

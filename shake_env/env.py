@@ -116,7 +116,8 @@ class FoundationDesignEnv(gym.Env):
     - ``cache_dir``: settled-bed cache (default ``$SHAKE_ENV_CACHE`` or ``~/.cache/shake_env/beds``).
     - ``on_unstable``: "raise" (default: ``dem.SimulationUnstable`` / ``dem.SettlingTimeout``
       propagate) or "penalize": the step returns ``unstable_reward`` (default -10, each
-      objective in vector mode) with ``info["unstable"] = True`` and ``info["error"]``, so
+      objective in vector mode) with ``info["unstable"] = True``, ``info["error"]`` and
+      ``info["unstable_reason"]`` ("overlap", "nan", "body-wall" or "SettlingTimeout"), so
       RL training survives designs the preset cannot simulate (e.g. tall bodies toppling
       into the walls of the narrow ``fast`` box). Normal steps have ``info["unstable"] = False``.
     - ``render_mode``: None, "rgb_array" (grains with true radii and the body after the
@@ -257,7 +258,8 @@ class FoundationDesignEnv(gym.Env):
         n_obj = len(self.reward_config.vector({"tilt": 0.0, "sink": 0.0, "material": 0.0}))
         vec = np.full(n_obj, self.unstable_reward, np.float32)
         reward: Any = vec if self.reward_mode == "vector" else self.unstable_reward
-        info = {"unstable": True, "error": str(exc), "scenario": self._scenario.name,
+        info = {"unstable": True, "error": str(exc), "unstable_reason": _failure_reason(exc),
+                "scenario": self._scenario.name,
                 "scenario_params": self._scenario.to_dict(), "design": design.to_dict(),
                 "bed_seed": self._bed_seed, "reward_vector": vec}
         return self._obs.copy(), reward, True, False, info
@@ -350,3 +352,8 @@ def render_rgb(sim: dem.Simulation, title: str = "", size: tuple[int, int] = (60
         ax.set_title(title, fontsize=9)
     canvas.draw()
     return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+def _failure_reason(exc: Exception) -> str:
+    """Short reason of a failed evaluation: ``SimulationUnstable.reason`` or the error's class."""
+    return str(getattr(exc, "reason", type(exc).__name__))

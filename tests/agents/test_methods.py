@@ -22,7 +22,8 @@ def _check_study(result, config):
         assert r["preset"] == "tiny" and r["scenario"] == config.scenario
         assert math.isfinite(r["eval_wall_s"])
         # a run the engine refuses (tiny preset, tall body) is kept as a failed row with its reason
-        assert r["status"] == "ok" or (r["status"] == "failed" and "Simulation" in r["error"]), r.get("error")
+        assert r["status"] == "ok" or (r["status"] == "failed" and "Simulation" in r["error"]
+                                       and r["failure"].startswith("unstable-")), r.get("error")
         if r["status"] == "ok":
             for key in ("final_tilt_deg", "max_tilt_deg", "final_sink_mm", "reward"):
                 assert math.isfinite(r[key])
@@ -107,3 +108,20 @@ def test_optuna_resume_reevaluates_interrupted_trial_and_extends(tiny, monkeypat
     states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
     assert len(states) == 3 and all(s.is_finished() for s in states)
     assert [s.candidate.candidate_id for s in resumed.scores] == ["tpe-t0000", "tpe-t0001", "tpe-t0002"]
+
+
+def test_failed_row_names_its_failure(bed_cache, tmp_path):
+    """A run the engine refuses is a row with status "failed", the error text and a short
+    failure label that survives the CSV round trip (not the float "nan")."""
+    import dem
+    from agents import common
+    from shake_env import Design
+
+    brittle = dem.get_preset("tiny").replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
+    row = common.evaluate_task({"design": Design.ring(), "scenario": "study-gamma-1.0", "seed": 0,
+                                "preset": brittle, "cache_dir": str(tmp_path), "eval_id": "x/s0"})
+    assert row["status"] == "failed" and row["failure"] == "unstable-overlap"
+    assert "overlap ratio" in row["error"] and row["reward"] is None
+    store = common.ResultsStore(tmp_path / "r.csv")
+    store.append(row)
+    assert common.ResultsStore(tmp_path / "r.csv").rows[0]["failure"] == "unstable-overlap"

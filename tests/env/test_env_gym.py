@@ -154,6 +154,7 @@ def test_on_unstable_penalize_returns_the_penalty_instead_of_raising(tiny_cache,
     obs2, reward, terminated, truncated, info = env.step(np.zeros(env.action_space.shape, np.float32))
     assert reward == -7.0 and terminated and not truncated
     assert info["unstable"] is True and "overlap ratio" in info["error"]
+    assert info["unstable_reason"] == "overlap"
     assert np.array_equal(obs, obs2)
     with pytest.raises(ValueError, match="on_unstable"):
         gym.make("shake_env/FoundationDesign-v0", on_unstable="ignore", **kw)
