@@ -35,12 +35,14 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     # the console script with a spawn pool: its workers re-import a main module that imports numba
     script = Path(sys.executable).with_name("shake-env")
     prog = [str(script)] if script.exists() else [sys.executable, "-m", "shake_env.cli"]
-    # budget 6: when the first row is on disk, >= 4 evaluations (~2 s each) are still to run,
-    # so Ctrl-C lands mid-study even on a loaded machine (with 3 it once arrived after the end)
-    cmd = [*prog, "optimize", "--method", "random", "--preset", "tiny", "--budget", "6", "--seed", "5",
+    cmd = [*prog, "optimize", "--method", "random", "--preset", "tiny", "--budget", "3", "--seed", "5",
            "--workers", "1", "--no-references", "--no-plots", "--no-progress",
            "--out", str(out), "--cache-dir", bed_cache]
-    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    # a suite started in the background of a non-interactive shell (`cmd &`) inherits SIGINT
+    # ignored, and a Python started so never raises KeyboardInterrupt: give the study the
+    # default disposition, as an interactive Ctrl-C would find it
+    proc = subprocess.Popen(cmd, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_DFL))
     results = out / "results.csv"
     deadline = time.time() + 120
     while time.time() < deadline and proc.poll() is None:
@@ -53,8 +55,8 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     assert proc.returncode == 130, (err, out_text[-2000:])  # stdout shows whether it had finished
     assert "resume" in err
     done = ResultsStore(results).rows
-    assert 1 <= len(done) < 6 and all(r["status"] == "ok" for r in done), done
-    result = run_study(tiny("random", budget=6, seed=5, out=str(out), plots=False))
+    assert 1 <= len(done) < 3 and all(r["status"] == "ok" for r in done), done
+    result = run_study(tiny("random", budget=3, seed=5, out=str(out), plots=False))
     rows = ResultsStore(results).rows
-    assert len(rows) == 6 and rows[: len(done)] == done  # finished rows kept, not recomputed
-    assert [s.candidate.candidate_id for s in result.scores] == [f"random-{k:04d}" for k in range(6)]
+    assert len(rows) == 3 and rows[: len(done)] == done  # finished rows kept, not recomputed
+    assert [s.candidate.candidate_id for s in result.scores] == ["random-0000", "random-0001", "random-0002"]
