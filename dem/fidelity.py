@@ -63,8 +63,7 @@ def _largest_contact(sim: Simulation) -> tuple[float, str, int, int, float] | No
     c = ob.contacts(sim)
     if not len(c):
         return None
-    rj = np.where(c.j >= 0, sim.radius[np.maximum(c.j, 0)], np.inf)
-    ratio = c.overlap / np.minimum(sim.radius[c.i], rj)
+    ratio = ob.overlap_ratios(sim, c)
     k = int(np.argmax(ratio))
     i, j, ng = int(c.i[k]), int(c.j[k]), sim.n_grains
     if j < 0:

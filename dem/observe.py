@@ -90,7 +90,8 @@ def contacts(sim: Simulation, walls: bool = True) -> Contacts:
     return Contacts(i, j, fn, ft, normal, point, overlap)
 
 
-def _overlap_ratios(sim: Simulation, c: Contacts) -> np.ndarray:
+def overlap_ratios(sim: Simulation, c: Contacts) -> np.ndarray:
+    """(K,) ``delta / min(r_i, r_j)`` of each contact of ``c`` (walls: ``delta / r_i``)."""
     rj = np.where(c.j >= 0, sim.radius[np.maximum(c.j, 0)], np.inf)
     return c.overlap / np.minimum(sim.radius[c.i], rj)
 
@@ -98,7 +99,7 @@ def _overlap_ratios(sim: Simulation, c: Contacts) -> np.ndarray:
 def max_overlap_ratio(sim: Simulation) -> float:
     """Largest current ``delta / min(r_i, r_j)`` over all contacts (walls: ``delta / r_i``)."""
     c = contacts(sim)
-    return float(np.max(_overlap_ratios(sim, c))) if len(c) else 0.0
+    return float(np.max(overlap_ratios(sim, c))) if len(c) else 0.0
 
 
 OVERLAP_KINDS = ("grain-grain", "grain-body", "grain-floor", "grain-side-wall")
@@ -111,7 +112,7 @@ def overlap_ratio_by_kind(sim: Simulation) -> dict[str, float]:
     lattice particle radius (0.5 mm for the study's bodies).
     """
     c = contacts(sim)
-    ratio = _overlap_ratios(sim, c)
+    ratio = overlap_ratios(sim, c)
     ng = sim.n_grains
     body = (c.i >= ng) | (c.j >= ng)
     masks = (~body & (c.j >= 0), body, c.j == WALL_FLOOR, (c.j == WALL_LEFT) | (c.j == WALL_RIGHT))

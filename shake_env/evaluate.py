@@ -134,9 +134,8 @@ def _on_side_wall(sim: dem.Simulation, i: int) -> bool:
     """Whether particle ``i`` is a body member overlapping a side wall now."""
     if not sim.n_grains <= i < sim.n_particles:
         return False
-    xw, _ = sim.wall_state()
-    x, r = float(sim.pos[i, 0]), float(sim.radius[i])
-    return x - xw < r or xw + sim.bed.box_width - x < r
+    c = ob.contacts(sim)
+    return bool(np.any((c.i == i) & ((c.j == ob.WALL_LEFT) | (c.j == ob.WALL_RIGHT))))
 
 
 def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None, progress: bool) -> float:
@@ -233,13 +232,13 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         n_samples = math.floor(duration * sample_rate + 1e-9)
         sample_steps = [round(k / (sample_rate * sim.dt)) for k in range(1, n_samples + 1)]
         ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
+        shake_step = sim.step
 
         def sample(_):
             ts.append((sim.step - shake_step) * sim.dt)
             hs.append(ob.depth(sim))
             ths.append(ob.tilt(sim))
 
-        shake_step = sim.step
         at = [(sample_steps, sample)]
         if recorder is not None:
             recorder.frame(sim, "shake")
