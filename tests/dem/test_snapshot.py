@@ -34,10 +34,10 @@ def shaking_bed_with_body(sim, preset):
 NL = ("nl_j", "nl_hist", "nl_fn", "nl_ft")
 
 
-def assert_same_state(a, b):
-    """Every state array equal bitwise (the neighbour list up to its length, not capacity)."""
+def assert_same_state(a, b, skip=()):
+    """Every state array but ``skip`` equal bitwise (the neighbour list up to its length)."""
     m = int(a.nl_start[-1])
-    for name in STATE:
+    for name in (n for n in STATE if n not in skip):
         x, y = getattr(a, name), getattr(b, name)
         if name in NL:
             x, y = x[:m], y[:m]
@@ -118,12 +118,6 @@ def test_scheduled_callbacks_fire_at_their_steps_and_leave_the_trajectory_alone(
     assert calls == expected
     # the dynamic state is bitwise the same; the observers' force buffers (wfn, wft, nl_fn,
     # nl_ft) are written on a chunk's last step and only meaningful on active contacts
-    dynamic = [a for a in STATE if a not in ("wfn", "wft", "nl_fn", "nl_ft")]
-    m = int(plain.nl_start[-1])
-    for name in dynamic:
-        x, y = getattr(plain, name), getattr(sched, name)
-        if name in NL:
-            x, y = x[:m], y[:m]
-        assert np.array_equal(x, y), name
+    assert_same_state(plain, sched, skip=("wfn", "wft", "nl_fn", "nl_ft"))
     cp, cs = ob.contacts(plain), ob.contacts(sched)
     assert len(cp) > 0 and np.array_equal(cp.fn, cs.fn) and np.array_equal(cp.ft, cs.ft)

@@ -8,6 +8,7 @@ from shake_env import Design, Result, RewardConfig, evaluate
 from shake_env.cli import main as cli_main
 
 TINY = dem.get_preset("tiny")
+BRITTLE = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})  # trips at once
 
 
 @pytest.mark.parametrize("name", Design.REFERENCE_NAMES)
@@ -74,9 +75,8 @@ def test_bad_arguments(tiny_cache, short):
 
 
 def test_unstable_run_names_design_and_scenario(tmp_path, short):
-    brittle = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
     with pytest.raises(dem.SimulationUnstable, match=r"scenario 'short'.*preset 'brittle'"):
-        evaluate(Design.ring(), short, preset=brittle, cache_dir=tmp_path)
+        evaluate(Design.ring(), short, preset=BRITTLE, cache_dir=tmp_path)
 
 
 def test_building_falling_into_a_side_wall_is_named(tmp_path, short):
@@ -89,9 +89,8 @@ def test_building_falling_into_a_side_wall_is_named(tmp_path, short):
         evaluate(Design(aspect_ratio=2.0, leg_height_mm=0.0), "study-gamma-1.5", preset=narrow,
                  cache_dir=tmp_path)
     assert err.value.reason == "body-wall" and err.value.particle >= 150
-    brittle = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})
     with pytest.raises(dem.SimulationUnstable) as err:
-        evaluate(Design.ring(), short, preset=brittle, cache_dir=tmp_path)
+        evaluate(Design.ring(), short, preset=BRITTLE, cache_dir=tmp_path)
     assert err.value.reason == "overlap"
 
 
