@@ -58,8 +58,46 @@ def bed_key(preset: dem.Preset) -> str:
                 "ke_threshold": preset.ke_threshold, "settle_max_time": preset.settle_max_time,
                 "settle_check_interval": preset.settle_check_interval,
                 "dem": dem.__version__, "engine": dem.ENGINE_HASH, "format": CACHE_FORMAT}
+    base = bed_base(preset)
+    if base is not None:
+        protocol["resettled_from"] = [base.name, bed_key(base)]
     text = json.dumps(protocol, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+BED_FROM = "bed_from"
+"""Key of ``Preset.extra`` naming a base preset whose beds this preset re-settles."""
+
+
+def bed_base(preset: dem.Preset) -> dem.Preset | None:
+    """The preset whose settled beds ``preset`` starts from (``preset.extra["bed_from"]``), or None.
+
+    A preset that changes only the contact law (a stiffer rung of the fidelity ladder) can
+    share its base's beds: the bed of seed ``s`` is then the base's bed ``s`` re-settled under
+    this preset's contact law and time step, so both presets see the same grain arrangement.
+    """
+    base = preset.extra.get(BED_FROM) if preset.extra else None
+    if base is None:
+        return None
+    if not isinstance(base, dem.Preset):
+        raise ValueError(f"preset {preset.name!r}: extra['bed_from'] must be a dem.Preset, got {base!r}")
+    if base.bed != preset.bed:
+        raise ValueError(f"preset {preset.name!r} re-settles the beds of {base.name!r} but their BedParams "
+                         "differ; bed_from needs the same grains and box")
+    return base
+
+
+def _build_bed(preset: dem.Preset, seed: int, cache_dir, progress: bool) -> dem.Simulation:
+    """Deposit and settle a new bed, or re-settle the base preset's bed (:func:`bed_base`)."""
+    base = bed_base(preset)
+    if base is None:
+        return dem.prepare_bed(preset, int(seed), progress=progress)
+    src = load_bed(base, seed, cache_dir, progress=progress)
+    n = src.n_grains
+    sim = dem.Simulation(preset.contact, preset.bed, preset.solver, src.pos[:n], src.radius[:n])
+    dem.settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
+               progress=progress, what="re-settled bed")
+    return sim
 
 
 def bed_path(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> Path:
@@ -155,7 +193,7 @@ def load_bed(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None 
         sim = _try_load(path, preset) if path.exists() else None  # another process may have built it
         if sim is not None:
             return sim
-        built = dem.prepare_bed(preset, int(seed), progress=progress)
+        built = _build_bed(preset, seed, cache_dir, progress)
         store_bed(built, path)
     # return what was written, so the first and every later call start from identical bytes
     return dem.load_snapshot(path, preset.contact, preset.bed, preset.solver)

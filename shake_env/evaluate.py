@@ -4,14 +4,27 @@
 ``FoundationDesign-v0.step``. The protocol is the study's (SPEC section 4):
 
 1. load the settled bed ``(preset, seed)`` from the cache (:mod:`shake_env.bed_cache`);
-2. build the design's lattice body; give it the mass ``M = rho_rel rho_eff d_mean A`` (bulk
-   density ``rho_rel`` times the bed's effective density, :meth:`dem.RigidBody.mass_for_density`);
+2. build the design's lattice body; give it the mass ``M = rho_rel rho_eff A p`` (SPEC section 4
+   read literally: bulk density ``rho_rel`` times the bed's effective density ``rho_eff``, over
+   the body's volume ``V_i = A p``, its lattice area ``A`` times its own thickness, the particle
+   diameter ``p`` = 1 mm; see :func:`body_mass`);
 3. place it at the centre of the box, lowest point 1 mm above the local surface, bottom
    horizontal (:func:`dem.place_body`); release it and let it settle below the preset's
    kinetic-energy threshold;
 4. shake the box as the scenario says; h and theta count from the start of shaking
-   (:func:`dem.observe.mark_shake_start`) and are sampled every ``1/sample_rate`` s;
+   (:func:`dem.observe.mark_shake_start`) and are sampled every ``1/sample_rate`` s; with
+   ``topple_deg`` set, the shaking stops at the first sample where ``|theta| >= topple_deg``
+   or the building touches a side wall: it has *toppled* (``metrics["toppled"] = 1``, the
+   time in ``metrics["topple_time_s"]``), and the reward scores its tilt as 90 degrees;
 5. metrics and reward (:mod:`shake_env.reward`).
+
+Building mass, the one convention used everywhere (``density_ratio`` of a scenario is relative
+to it): the study sets the intruder's particle density ``rho_p = rho_m V_i / (N V_p)``, ``V_i``
+the volume of the intruder. The intruder is one particle (``p`` = 1 mm) thick, so ``V_i = A p``
+and ``M = rho_m A p``: its mass per unit area in the plane is ``rho_m p``, 0.4 of the bed's
+``rho_m d_mean`` (``d_mean`` ~ 2.5 mm). The other reading (equal mass per unit area, the
+default before the fidelity ladder) is ``density_ratio = d_mean / p`` (~2.5):
+:data:`AREAL_DENSITY_RATIO`.
 """
 
 from __future__ import annotations
@@ -119,15 +132,36 @@ def resolve_preset(preset: str | dem.Preset) -> dem.Preset:
     return dem.get_preset(preset)
 
 
+AREAL_DENSITY_RATIO = 2.5
+"""``density_ratio`` that gives the building the bed's mass per unit area (``d_mean / p`` for
+the study's grains, r in [1, 1.5] mm, and 1 mm lattice particles): the equal-mass-per-area
+reading of SPEC section 4, 2.5x the literal one."""
+
+
 def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) -> tuple[float, float]:
     """Body mass for a bulk density ``density_ratio`` times the bed's effective density.
 
+    The body's volume is its lattice area times its own thickness, the particle diameter
+    (SPEC section 4 read literally, ``V_i = A p``).
+
     Returns:
-        (mass kg, bed effective density kg/m^3): ``M = rho_rel rho_eff d_mean N p^2``.
+        (mass kg, bed effective density kg/m^3): ``M = rho_rel rho_eff p N p^2``.
     """
     rho_eff = ob.effective_density(sim)
-    d_mean = 2.0 * float(np.mean(sim.radius[: sim.n_grains]))
-    return body.mass_for_density(density_ratio * rho_eff * d_mean), rho_eff
+    return body.mass_for_density(density_ratio * rho_eff * body.pitch), rho_eff
+
+
+def touches_side_wall(sim: dem.Simulation, b: int = 0) -> bool:
+    """Whether any particle of body ``b`` reaches a side wall now (gap <= 0)."""
+    rec = sim.bodies[b]
+    x = sim.pos[rec.first:rec.first + rec.count, 0]
+    r = sim.radius[rec.first:rec.first + rec.count]
+    xw, _ = sim.wall_state()
+    return bool(np.min(x - r) <= xw or np.max(x + r) >= xw + sim.bed.box_width)
+
+
+class _Toppled(Exception):
+    """Raised by the sampling callback to end the shaking of a toppled building."""
 
 
 def _on_side_wall(sim: dem.Simulation, i: int) -> bool:
@@ -155,7 +189,7 @@ def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None,
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
              preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
              sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-             scenario_rng: np.random.Generator | None = None) -> Result:
+             scenario_rng: np.random.Generator | None = None, topple_deg: float | None = None) -> Result:
     """Evaluate one foundation design under one shaking on one settled bed.
 
     Args:
@@ -172,6 +206,13 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
         progress: show progress bars.
         reward: reward weights (default :class:`RewardConfig`).
         scenario_rng: generator used to resolve a scenario distribution.
+        topple_deg: toppling angle, degrees in (0, 90], or None (shake the whole duration).
+            When set, the shaking stops at the first h/theta sample where ``|theta| >=
+            topple_deg`` or a particle of the building reaches a side wall: the building has
+            toppled (``metrics["toppled"] = 1.0``, ``metrics["topple_time_s"]`` the time since
+            shaking began, ``metrics["shake_time_s"]`` the shaking actually simulated), and
+            the reward scores its tilt as 90 degrees. The trajectory up to the stop is bitwise
+            the one without a stop.
 
     Returns:
         The :class:`Result`.
@@ -185,13 +226,14 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
     """
     return run_evaluation(design, scenario, seed, preset, cache_dir=cache_dir, recorder=recorder,
                           sample_rate=sample_rate, progress=progress, reward=reward,
-                          scenario_rng=scenario_rng)[0]
+                          scenario_rng=scenario_rng, topple_deg=topple_deg)[0]
 
 
 def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
                    preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
                    sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-                   scenario_rng: np.random.Generator | None = None) -> tuple[Result, dem.Simulation]:
+                   scenario_rng: np.random.Generator | None = None, topple_deg: float | None = None
+                   ) -> tuple[Result, dem.Simulation]:
     """:func:`evaluate`, also returning the final simulation (for rendering)."""
     wall0 = time.perf_counter()
     if not isinstance(design, Design):
@@ -202,6 +244,8 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         raise ValueError(f"seed = {seed!r} must be an integer >= 0 (the bed seed)")
     seed = int(seed)
     check_number("sample_rate", sample_rate, 0.0, 1e6, lo_open=True)
+    if topple_deg is not None:
+        check_number("topple_deg", topple_deg, 0.0, 90.0, lo_open=True)
     reward = reward or RewardConfig()
     sc = sc_in.resolve(scenario_rng if scenario_rng is not None else np.random.default_rng(seed))
     body = design.build()
@@ -214,6 +258,8 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     duration = sc.shake_duration(p)
     where = f"{design.describe()}, scenario {sc.name!r}, seed {seed}, preset {p.name!r}"
     sim = None
+    shake_step = None
+    toppled_at: list[float] = []
     try:
         sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
         mass, rho_eff = body_mass(sim, body, sc.density_ratio)
@@ -234,17 +280,25 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
         shake_step = sim.step
 
+        topple_rad = None if topple_deg is None else math.radians(topple_deg)
+
         def sample(_):
             ts.append((sim.step - shake_step) * sim.dt)
             hs.append(ob.depth(sim))
             ths.append(ob.tilt(sim))
+            if topple_rad is not None and (abs(ths[-1]) >= topple_rad or touches_side_wall(sim)):
+                toppled_at.append(ts[-1])
+                raise _Toppled
 
         at = [(sample_steps, sample)]
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
             at.append((range(k_frame, n_steps + 1, k_frame), lambda s: recorder.frame(s, "shake")))
-        sim.advance(n_steps=n_steps, at=at, progress=progress, desc="shaking")
+        try:
+            sim.advance(n_steps=n_steps, at=at, progress=progress, desc="shaking")
+        except _Toppled:
+            pass  # the building has toppled: the rest of the shaking is not simulated
     except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
         msg = f"{exc} [while evaluating {where}]"
         if isinstance(exc, dem.SimulationUnstable):
@@ -255,9 +309,14 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
                        f"(tilt {math.degrees(ob.tilt(sim)):.1f} deg at t = {exc.time:.4g} s), where its "
                        f"impact overlap passed the preset's guard; a box this narrow cannot hold the "
                        f"design's fall (a wider box or a smaller aspect_ratio can). {msg}")
-            raise dem.SimulationUnstable(msg, time=exc.time, particle=exc.particle, reason=reason,
-                                         value=exc.value) from exc
-        raise dem.SettlingTimeout(msg) from exc
+                if topple_deg is not None and shake_step is not None:
+                    # it hit the wall between two samples: toppled, as if the sample had seen it
+                    toppled_at.append(exc.time - shake_step * sim.dt)
+            if not toppled_at:
+                raise dem.SimulationUnstable(msg, time=exc.time, particle=exc.particle, reason=reason,
+                                             value=exc.value) from exc
+        else:
+            raise dem.SettlingTimeout(msg) from exc
 
     h_final, th_final = ob.depth(sim), ob.tilt(sim)
     t = np.asarray(ts)
@@ -271,7 +330,9 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         "release_tilt_deg": float(theta_deg[0]),
         "release_sink_mm": release_sink * 1e3,
         "max_overlap_ratio": float(sim.max_overlap_seen),
-        "shake_time_s": n_steps * sim.dt,
+        "shake_time_s": (sim.step - shake_step) * sim.dt,
+        "toppled": 1.0 if toppled_at else 0.0,
+        "topple_time_s": toppled_at[0] if toppled_at else math.nan,
         "release_time_s": float(release_time),
         "n_particles": float(body.n_particles),
         "mass_kg": float(mass),

@@ -3,7 +3,8 @@
     r = -(w_tilt |theta_final| / theta_ref + w_sink max(h_final, 0) / h_ref
           + w_material N / N_ref)
 
-``theta_final`` is the final tilt from vertical (deg), ``h_final`` the final downward
+``theta_final`` is the final tilt from vertical (deg; 90 for a building that toppled, see
+``topple_deg`` of :func:`shake_env.evaluate`), ``h_final`` the final downward
 displacement of the building's geometric centre since shaking began (mm; a building that
 rises is not rewarded for it), ``N`` its number of lattice particles (material, a proxy for
 cost). With the defaults, 10 degrees of tilt cost as much as 10 mm of sinking, and material
@@ -17,6 +18,17 @@ from dataclasses import asdict, dataclass
 import numpy as np
 
 from .params_check import check_number
+
+
+TOPPLED_TILT_DEG = 90.0
+"""The tilt a toppled building is scored with (``metrics["toppled"]``), degrees."""
+
+
+def scored_tilt_deg(metrics: dict[str, float]) -> float:
+    """``|theta_final|`` in degrees, or :data:`TOPPLED_TILT_DEG` for a toppled building."""
+    if metrics.get("toppled", 0.0):
+        return TOPPLED_TILT_DEG
+    return abs(metrics["final_tilt_deg"])
 
 
 @dataclass(frozen=True)
@@ -48,7 +60,7 @@ class RewardConfig:
     def terms(self, metrics: dict[str, float]) -> dict[str, float]:
         """The (non-negative) cost of each objective: ``tilt``, ``sink``, ``material``."""
         return {
-            "tilt": self.w_tilt * abs(metrics["final_tilt_deg"]) / self.theta_ref_deg,
+            "tilt": self.w_tilt * scored_tilt_deg(metrics) / self.theta_ref_deg,
             "sink": self.w_sink * max(metrics["final_sink_mm"], 0.0) / self.h_ref_mm,
             "material": self.w_material * metrics["n_particles"] / self.n_ref,
         }

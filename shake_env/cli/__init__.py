@@ -17,6 +17,7 @@ COMMANDS = {
     "plot": "shake_env.cli.plot",
     "optimize": "shake_env.cli.optimize",
     "train": "shake_env.cli.train",
+    "fidelity": "shake_env.cli.fidelity",
 }
 
 

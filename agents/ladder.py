@@ -1,0 +1,322 @@
+"""The fidelity ladder: what each preset keeps of the study's physics, measured on shared beds.
+
+A *run* is a physics configuration that is simulated (preset, building-mass reading, shaking
+time); a *rung* is a run read at one shaking time ``t`` (the series of an 8 s run read at 1, 2
+and 4 s are the 1, 2 and 4 s rungs: the first seconds of a longer run are bitwise the shorter
+run, so the time axis costs one run, not four). Rungs change one thing at a time from the base
+``fast`` (the ``fast`` preset, the study's literal building mass, 1 s):
+
+========  ===================  ==========================================================
+axis      runs                 what changes
+========  ===================  ==========================================================
+mass      ``fast-areal``       building mass per unit area equal to the bed's (2.5x heavier)
+time      ``fast-4s``,         shaking 1, 2, 4 s (``fast-4s``) and 8 s (``fast-8s``)
+          ``fast-8s``
+box       ``box-20``,          20 cm box / ~6.5 cm bed (2200 grains); the SPEC bed, 30 cm /
+          ``spec-bed``         ~8 cm (4000 grains), both with ``fast``'s contacts
+stiffness ``kn-1.2e5``,        k_n = 1.2e5 N/m and ``strict``'s 4e6 N/m on ``fast``'s beds
+          ``strict``           re-settled (:func:`shake_env.bed_cache.bed_base`)
+corner    ``corner``           the SPEC bed x literal mass x 8 s at ``fast``'s stiffness
+========  ===================  ==========================================================
+
+Every evaluation is ``shake_env.evaluate`` with ``topple_deg`` = :data:`STOP_TILT_DEG`: a
+building past that tilt, or touching a side wall, has toppled and its run stops there (scored
+90 degrees of tilt). Each finished evaluation is one row of ``<out>/results.csv`` (written at
+once; rerunning resumes) and its h(t), theta(t) one file ``<out>/series/<id>.npz``.
+
+Statistics (:func:`summarize`): per rung, Gamma and design the mean and 95 % t-interval over
+beds of max |tilt|, |final tilt| and final sink, and the env's default loss
+(:class:`shake_env.RewardConfig`: ``|theta_final|/10 deg + max(h, 0)/10 mm``, toppled = 90
+deg); between a richer and a cheaper rung (:data:`COMPARISONS`) Kendall's tau of the designs'
+order by mean loss with a bootstrap interval over the shared beds, and which pairwise orders
+that are significant on the richer rung (paired t-test on shared beds, p < 0.05) hold on the
+cheaper one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import itertools
+import json
+import math
+import time
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+STOP_TILT_DEG = 80.0
+"""Tilt at which a ladder run stops as toppled (above any angle a building came back from)."""
+
+TIME_RUNGS = (1.0, 2.0, 4.0, 8.0)
+"""Shaking times (s) at which every run is read (those within its duration)."""
+
+GAMMAS = (1.0, 0.5, 1.5)
+"""The ladder's Gamma values, most important first (the queue runs them in this order)."""
+
+PITCH_MM = 1.0
+
+
+# ------------------------------------------------------------------------------ designs
+def parametric_designs(n: int = 4, seed: int = 0) -> dict[str, Any]:
+    """``n`` designs spread over the env's default action box (Latin hypercube, scipy.stats.qmc).
+
+    Each action coordinate is rounded to 2 decimals so the designs read cleanly.
+    """
+    from scipy.stats import qmc
+
+    from shake_env.design import ActionSpace
+
+    space = ActionSpace()
+    actions = np.round(qmc.LatinHypercube(d=space.dim, seed=seed).random(n) * 2.0 - 1.0, 2)
+    return {f"lhs-{k}": space.to_design(a) for k, a in enumerate(actions)}
+
+
+def design_set() -> dict[str, Any]:
+    """The ladder's designs: the study's four reference bodies and four parametric ones."""
+    from shake_env import Design
+
+    refs = {name: Design.reference(name) for name in Design.REFERENCE_NAMES}
+    return {**refs, **parametric_designs()}
+
+
+# ------------------------------------------------------------------------------ runs and rungs
+@dataclass(frozen=True)
+class Run:
+    """One simulated configuration of the ladder.
+
+    Attributes:
+        name: run name (results key).
+        axis: which ladder axis it belongs to (base, mass, time, box, stiffness, corner).
+        preset: the :class:`dem.Preset` it runs (beds cached under ``preset.name``).
+        duration: shaking time, s.
+        density_ratio: building bulk density / bed effective density in the literal
+            convention of :func:`shake_env.evaluate.body_mass` (1 = the study).
+        note: what it changes from the base, in words.
+    """
+
+    name: str
+    axis: str
+    preset: Any
+    duration: float
+    density_ratio: float = 1.0
+    note: str = ""
+
+    def rungs(self) -> list[Rung]:
+        """The rungs read from this run: one per :data:`TIME_RUNGS` time within its duration."""
+        return [Rung(self.name, t) for t in TIME_RUNGS if t <= self.duration + 1e-9]
+
+
+@dataclass(frozen=True)
+class Rung:
+    """A run read at shaking time ``t`` (s)."""
+
+    run: str
+    t: float
+
+    @property
+    def name(self) -> str:
+        """``<run>@<t>s``."""
+        return f"{self.run}@{self.t:g}s"
+
+
+def _bed(n_grains: int, box_m: float, fill_m: float):
+    import dem
+
+    return dataclasses.replace(dem.get_preset("fast").bed, n_grains=n_grains, box_width=box_m,
+                               fill_height=fill_m)
+
+
+def _with_bed(name: str, bed) -> Any:
+    import dem
+
+    fast = dem.get_preset("fast")
+    return dem.make_preset(name, fast.contact.kn, bed, fast.shake, description=f"fidelity ladder: {name}",
+                           trades="see agents.ladder", max_overlap_ratio=fast.solver.max_overlap_ratio,
+                           settle_max_time=fast.settle_max_time,
+                           body_settle_max_time=fast.body_settle_max_time)
+
+
+def _stiffer(name: str, kn: float, max_overlap_ratio: float) -> Any:
+    import dem
+
+    from shake_env.bed_cache import BED_FROM
+
+    fast = dem.get_preset("fast")
+    p = dem.make_preset(name, kn, fast.bed, fast.shake, description=f"fidelity ladder: fast at kn = {kn:g}",
+                        trades="see agents.ladder", max_overlap_ratio=max_overlap_ratio,
+                        settle_max_time=fast.settle_max_time, body_settle_max_time=fast.body_settle_max_time)
+    p.extra[BED_FROM] = fast
+    return p
+
+
+def runs() -> dict[str, Run]:
+    """Every run of the ladder, by name (cheapest and most decisive first)."""
+    import dem
+
+    from shake_env.evaluate import AREAL_DENSITY_RATIO
+
+    fast = dem.get_preset("fast")
+    box20 = _with_bed("ladder-box20", _bed(2200, 0.20, 0.15))
+    spec = _with_bed("ladder-spec", dem.get_preset("paper").bed)
+    out = [
+        Run("fast-4s", "time", fast, 4.0, note="fast, literal mass; read at 1, 2, 4 s (the base is @1s)"),
+        Run("fast-areal", "mass", fast, 1.0, AREAL_DENSITY_RATIO,
+            note="building mass per unit area equal to the bed's (density_ratio 2.5, the old default)"),
+        Run("box-20", "box", box20, 1.0, note="20 cm box, 2200 grains (bed ~6.5 cm)"),
+        Run("kn-1.2e5", "stiffness", _stiffer("ladder-kn1.2e5", 1.2e5, fast.solver.max_overlap_ratio), 1.0,
+            note="kn = 1.2e5 N/m on fast's beds re-settled"),
+        Run("fast-8s", "time", fast, 8.0, note="fast, literal mass, the study's 8 s"),
+        Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn"),
+        Run("strict", "stiffness", _stiffer("ladder-strict", 4e6, 0.10), 1.0,
+            note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled"),
+        Run("corner", "corner", spec, 8.0, note="the SPEC bed x literal mass x 8 s at kn = 1.2e4"),
+    ]
+    return {r.name: r for r in out}
+
+
+BASE = Rung("fast-4s", 1.0)
+"""The base rung: ``fast`` with the literal mass, 1 s."""
+
+COMPARISONS: tuple[tuple[str, str], ...] = (
+    ("fast-4s@2s", "fast-4s@1s"), ("fast-4s@4s", "fast-4s@1s"), ("fast-8s@8s", "fast-4s@1s"),
+    ("fast-8s@8s", "fast-4s@4s"), ("fast-4s@1s", "fast-areal@1s"), ("box-20@1s", "fast-4s@1s"),
+    ("spec-bed@1s", "fast-4s@1s"), ("spec-bed@1s", "box-20@1s"), ("kn-1.2e5@1s", "fast-4s@1s"),
+    ("strict@1s", "fast-4s@1s"), ("corner@8s", "fast-8s@8s"), ("corner@8s", "fast-4s@1s"),
+)
+"""(richer rung, cheaper rung) pairs compared by :func:`compare`."""
+
+
+# ------------------------------------------------------------------------------ tasks
+def eval_id(run: str, gamma: float, design: str, seed: int) -> str:
+    """Results key of one evaluation."""
+    return f"{run}/G{gamma:g}/{design}/s{seed}"
+
+
+def tasks(run_names, gammas, seeds, designs: dict[str, Any], cache_dir=None, series_dir=None,
+          stop_tilt_deg: float = STOP_TILT_DEG, run_table: dict[str, Run] | None = None
+          ) -> list[dict[str, Any]]:
+    """The evaluations of the ladder in queue order: Gamma, run, bed seed, design.
+
+    Gamma comes first so that an interrupted ladder has every run at the first Gamma, and a
+    bed's designs are together so that each finished bed adds a complete paired sample.
+    """
+    allr = runs() if run_table is None else run_table
+    unknown = [r for r in run_names if r not in allr]
+    if unknown:
+        raise ValueError(f"unknown ladder runs {unknown}; known: {', '.join(allr)}")
+    out = []
+    for g, rn, s, dn in itertools.product(gammas, run_names, seeds, designs):
+        r = allr[rn]
+        out.append({"eval_id": eval_id(rn, g, dn, s), "run": rn, "axis": r.axis, "gamma": float(g),
+                    "seed": int(s), "design_label": dn, "design": designs[dn], "preset": r.preset,
+                    "duration": r.duration, "density_ratio": r.density_ratio, "cache_dir": cache_dir,
+                    "series_dir": series_dir, "stop_tilt_deg": stop_tilt_deg})
+    return out
+
+
+def run_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one ladder evaluation (worker side); returns its results row.
+
+    The row has the metrics of :func:`shake_env.evaluate` plus the task's keys; the h(t) and
+    theta(t) series go to ``<series_dir>/<eval_id with / as __>.npz``. A run the engine refuses
+    (``dem.DemError``) gives ``status = "failed"`` with the reason.
+    """
+    import dem
+    import shake_env
+    from shake_env.scenarios import Scenario
+
+    t0 = time.perf_counter()
+    task = dict(task)
+    design = task.pop("design")
+    preset = task.pop("preset")
+    g = task["gamma"]
+    sc = Scenario(name=f"study-gamma-{g:g}", gamma=g, duration=task["duration"],
+                  density_ratio=task["density_ratio"])
+    row: dict[str, Any] = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir")}
+    row["preset"] = preset.name
+    row["design"] = design.describe()
+    try:
+        res = shake_env.evaluate(design, sc, seed=task["seed"], preset=preset, cache_dir=task["cache_dir"],
+                                 topple_deg=task["stop_tilt_deg"])
+        row.update({k: float(v) for k, v in res.metrics.items()})
+        row["status"] = "ok"
+        if task.get("series_dir"):
+            folder = Path(task["series_dir"])
+            folder.mkdir(parents=True, exist_ok=True)
+            np.savez(folder / series_file(task["eval_id"]), t=res.t, h_mm=res.h_mm, theta_deg=res.theta_deg)
+    except dem.DemError as exc:
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:400],
+                   failure=(f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable)
+                            else type(exc).__name__))
+    row["eval_wall_s"] = time.perf_counter() - t0
+    return row
+
+
+def series_file(eid: str) -> str:
+    """File name of an evaluation's series."""
+    return eid.replace("/", "__") + ".npz"
+
+
+def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg) -> None:
+    """Merge what this invocation asks for into ``ladder.json`` (what the folder was asked to run)."""
+    old = json.loads(path.read_text()) if path.exists() else {}
+    man = {"runs": old.get("runs", {}), "gammas": old.get("gammas", []), "seeds": old.get("seeds", []),
+           "designs": old.get("designs", {}), "stop_tilt_deg": stop_tilt_deg}
+    for r in run_list:
+        man["runs"][r.name] = {"axis": r.axis, "preset": r.preset.name, "duration": r.duration,
+                               "density_ratio": r.density_ratio, "note": r.note,
+                               "kn": r.preset.contact.kn, "n_grains": r.preset.bed.n_grains,
+                               "box_width_m": r.preset.bed.box_width}
+    man["gammas"] = sorted(set(man["gammas"]) | {float(g) for g in gammas})
+    man["seeds"] = sorted(set(man["seeds"]) | {int(s) for s in seeds})
+    man["designs"].update({k: d.describe() for k, d in designs.items()})
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text(json.dumps(man, indent=1))
+
+
+def run_ladder(run_names, gammas=GAMMAS, seeds=range(6), out: str | Path = "runs/fidelity",
+               workers: int | None = None, scheduler: str | None = None, cache_dir=None,
+               progress: bool = True, designs: dict[str, Any] | None = None,
+               stop_tilt_deg: float = STOP_TILT_DEG, run_table: dict[str, Run] | None = None
+               ) -> dict[str, int]:
+    """Run (or resume) the ladder's evaluations into ``out``; returns counts.
+
+    Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
+    once, so an interrupt loses only the evaluations in flight.
+    """
+    from .common import EvalPool, ResultsStore
+
+    out = Path(out)
+    designs = design_set() if designs is None else designs
+    table = runs() if run_table is None else run_table
+    store = ResultsStore(out / "results.csv")
+    _write_manifest(out / "ladder.json", [table[r] for r in run_names], gammas, seeds, designs, stop_tilt_deg)
+    every = tasks(run_names, gammas, seeds, designs, cache_dir, str(out / "series"), stop_tilt_deg, table)
+    todo = [t for t in every if store.get(t["eval_id"]) is None]
+    n_total = len(every)
+    counts = {"planned": n_total, "skipped": n_total - len(todo), "ok": 0, "failed": 0}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=n_total, initial=counts["skipped"], desc="fidelity ladder", unit="eval")
+    with EvalPool(workers, scheduler) as pool:
+        futs = [pool.submit(run_task, t) for t in todo]
+        pending = list(futs)
+        while pending:
+            done, pending = pool.wait_any(pending)
+            for f in done:
+                row = f.result()
+                row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                store.append(row)
+                counts[row["status"]] += 1
+                if bar is not None:
+                    bar.set_postfix_str(f"{row['eval_id']} {row.get('eval_wall_s', 0):.0f}s")
+                    bar.update(1)
+    if bar is not None:
+        bar.close()
+    return counts
+
+

@@ -1,0 +1,409 @@
+"""Statistics, tables and figures of the fidelity ladder (:mod:`agents.ladder`).
+
+Everything is computed from ``<out>/results.csv`` and ``<out>/series/``, from whatever has
+finished: a rung with fewer beds than asked says so in its ``n`` column.
+
+- :func:`rung_values`: one evaluation read at one rung's time (toppled runs: tilt 90 deg);
+- :func:`summarize`: per rung, Gamma and design, mean and 95 % t-interval over beds;
+- :func:`compare`: Kendall tau of the designs' order between two rungs (bootstrap interval over
+  the shared beds) and which orderings significant on the richer rung hold on the cheaper one;
+- :func:`toppling_analysis`: for each angle, how many buildings passed it and how many came back;
+- :func:`write_report`: ``report.md``, ``summary.json`` and ``figures/*.png`` in the folder.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from collections import defaultdict
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .ladder import COMPARISONS, TIME_RUNGS, series_file
+
+TOPPLED_DEG = 90.0
+"""Tilt a toppled building is scored with (as the env does)."""
+THETA_REF_DEG = 10.0
+H_REF_MM = 10.0
+COMEBACK_DEG = 10.0
+"""A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
+
+
+def load(out: str | Path) -> tuple[list[dict[str, Any]], Path]:
+    """The stored rows of a ladder folder and its series folder."""
+    from .common import ResultsStore
+
+    out = Path(out)
+    return ResultsStore(out / "results.csv").rows, out / "series"
+
+
+def _series(series_dir: Path, eid: str) -> dict[str, np.ndarray] | None:
+    path = series_dir / series_file(eid)
+    if not path.exists():
+        return None
+    with np.load(path) as z:
+        return {k: z[k] for k in z.files}
+
+
+def loss(abs_tilt_deg: float, sink_mm: float) -> float:
+    """The env's default loss: ``|theta|/10 deg + max(h, 0)/10 mm`` (:class:`shake_env.RewardConfig`)."""
+    return abs_tilt_deg / THETA_REF_DEG + max(sink_mm, 0.0) / H_REF_MM
+
+
+def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) -> dict[str, float]:
+    """One evaluation read at shaking time ``t`` (s).
+
+    Returns ``max_tilt`` (max |theta| up to t), ``abs_final_tilt`` (|theta(t)|), ``final_tilt``
+    (signed), ``sink`` (h(t), mm), ``toppled`` (1 when it toppled by t: both tilts are then 90
+    and the sink is the last one sampled), and ``loss``.
+    """
+    ts, h, th = series["t"], series["h_mm"], series["theta_deg"]
+    tt = row.get("topple_time_s")
+    if row.get("toppled") and tt is not None and not math.isnan(tt) and tt <= t + 1e-9:
+        sink = float(h[-1])
+        return {"max_tilt": TOPPLED_DEG, "abs_final_tilt": TOPPLED_DEG, "final_tilt": math.nan,
+                "sink": sink, "toppled": 1.0, "loss": loss(TOPPLED_DEG, sink)}
+    half = 0.5 * (ts[1] - ts[0]) if len(ts) > 1 else 0.01  # samples sit within a step of k / rate
+    k = int(np.searchsorted(ts, t + half, side="right")) - 1
+    if k < 0 or ts[k] < t - half:
+        raise ValueError(f"{row['eval_id']}: its series ends at {ts[-1]:.3g} s, before t = {t:g} s")
+    th_k, h_k = float(th[k]), float(h[k])
+    return {"max_tilt": float(np.max(np.abs(th[: k + 1]))), "abs_final_tilt": abs(th_k), "final_tilt": th_k,
+            "sink": h_k, "toppled": 0.0, "loss": loss(abs(th_k), h_k)}
+
+
+def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict[int, dict[str, float]]]]:
+    """``{(rung name, Gamma): {design: {seed: rung_values}}}`` over every finished evaluation."""
+    out: dict = defaultdict(lambda: defaultdict(dict))
+    for row in rows:
+        if row.get("status") != "ok":
+            continue
+        s = _series(series_dir, row["eval_id"])
+        if s is None:
+            continue
+        for t in TIME_RUNGS:
+            if t <= row["duration"] + 1e-9:
+                name = f"{row['run']}@{t:g}s"
+                out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = rung_values(row, s, t)
+    return out
+
+
+def interval(x) -> tuple[float, float, float]:
+    """Mean and 95 % Student-t interval ``(mean, lo, hi)`` of a sample (nan bounds for n < 2)."""
+    from scipy import stats
+
+    x = np.asarray([v for v in x if not math.isnan(v)], dtype=float)
+    if len(x) == 0:
+        return math.nan, math.nan, math.nan
+    m = float(x.mean())
+    if len(x) < 2:
+        return m, math.nan, math.nan
+    half = float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
+    return m, m - half, m + half
+
+
+METRICS = ("max_tilt", "abs_final_tilt", "sink", "loss")
+
+
+def summarize(table) -> list[dict[str, Any]]:
+    """Per (rung, Gamma, design): n beds, n toppled, and (mean, lo, hi) of each of :data:`METRICS`."""
+    out = []
+    for (rung, g), by_design in sorted(table.items()):
+        for d, by_seed in by_design.items():
+            vals = list(by_seed.values())
+            rec = {"rung": rung, "gamma": g, "design": d, "n": len(vals),
+                   "toppled": int(sum(v["toppled"] for v in vals)), "seeds": sorted(by_seed)}
+            for m in METRICS:
+                rec[m] = interval([v[m] for v in vals])
+            out.append(rec)
+    return out
+
+
+def compare(table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alpha: float = 0.05
+            ) -> dict[str, Any] | None:
+    """Order of the designs by mean loss on two rungs, on the beds both have for every design.
+
+    Returns ``tau`` (Kendall), its bootstrap 95 % interval (``scipy.stats.bootstrap``, beds
+    resampled jointly for every design and both rungs), the pairs significant on the richer rung
+    (paired t-test on the shared beds, p < ``alpha``) and how many of them the cheaper rung
+    orders the same way (and how many it also finds significant); None when fewer than 3 designs
+    or 3 shared beds.
+    """
+    from scipy import stats
+
+    a, b = table.get((rich, gamma)), table.get((cheap, gamma))
+    if not a or not b:
+        return None
+    designs = sorted(set(a) & set(b))
+    if len(designs) < 3:
+        return None
+    seeds = sorted(set.intersection(*[set(a[d]) & set(b[d]) for d in designs]))
+    if len(seeds) < 3:
+        return None
+    la = np.array([[a[d][s]["loss"] for s in seeds] for d in designs])  # (designs, beds)
+    lb = np.array([[b[d][s]["loss"] for s in seeds] for d in designs])
+
+    def tau_of(idx):
+        idx = np.asarray(idx, dtype=int)
+        return stats.kendalltau(la[:, idx].mean(axis=1), lb[:, idx].mean(axis=1)).statistic
+
+    tau = float(tau_of(np.arange(len(seeds))))
+    lo = hi = math.nan
+    if len(seeds) >= 3 and np.isfinite(tau):
+        res = stats.bootstrap((np.arange(len(seeds)),), tau_of, n_resamples=n_boot, vectorized=False,
+                              method="percentile", random_state=np.random.default_rng(0))
+        lo, hi = (float(v) for v in res.confidence_interval)
+    pairs = []
+    for i, j in ((i, j) for i in range(len(designs)) for j in range(i + 1, len(designs))):
+        da, db = la[i] - la[j], lb[i] - lb[j]
+        if np.allclose(da, 0.0):
+            continue
+        p_rich = float(stats.ttest_rel(la[i], la[j]).pvalue)
+        if not p_rich < alpha:
+            continue
+        p_cheap = float(stats.ttest_rel(lb[i], lb[j]).pvalue) if not np.allclose(db, 0.0) else 1.0
+        pairs.append({"better": designs[i] if da.mean() < 0 else designs[j],
+                      "worse": designs[j] if da.mean() < 0 else designs[i],
+                      "diff_rich": float(abs(da.mean())), "p_rich": p_rich,
+                      "holds": bool(np.sign(da.mean()) == np.sign(db.mean())),
+                      "significant_cheap": bool(p_cheap < alpha and np.sign(da.mean()) == np.sign(db.mean()))})
+    return {"rich": rich, "cheap": cheap, "gamma": gamma, "designs": designs, "seeds": seeds, "tau": tau,
+            "tau_lo": lo, "tau_hi": hi, "pairs": pairs, "n_significant": len(pairs),
+            "n_hold": sum(p["holds"] for p in pairs), "n_significant_both": sum(p["significant_cheap"] for p in pairs)}
+
+
+def toppling_analysis(rows, series_dir: Path, angles=tuple(range(10, 81, 5))) -> list[dict[str, Any]]:
+    """For each angle A: evaluations whose |tilt| passed A, and how many came back below A - 10 deg.
+
+    A run stopped past the ladder's stop angle has not come back. A run stopped because the
+    building touched a side wall is left out: there the wall, not the soil, ended its fall.
+    """
+    runs = []
+    for row in rows:
+        if row.get("status") != "ok" or stopped_by_wall(row):
+            continue
+        s = _series(series_dir, row["eval_id"])
+        if s is not None:
+            runs.append((row, np.abs(s["theta_deg"])))
+    out = []
+    for a in angles:
+        passed = back = 0
+        worst = []
+        for row, th in runs:
+            above = np.nonzero(th >= a)[0]
+            if len(above) == 0:
+                continue
+            passed += 1
+            later = th[above[0]:]
+            if later.min() < a - COMEBACK_DEG:
+                back += 1
+                worst.append(f"{row['eval_id']} (max {th.max():.0f}, later {later.min():.0f})")
+        out.append({"angle": a, "passed": passed, "came_back": back, "examples": worst[:3]})
+    return out
+
+
+def stopped_by_wall(row: dict[str, Any]) -> bool:
+    """Whether a toppled run was stopped by a side wall (below the ladder's stop angle)."""
+    return bool(row.get("toppled")) and row.get("max_tilt_deg", 0.0) < row.get("stop_tilt_deg", 90.0) - 1e-9
+
+
+def toppling_angle(analysis: list[dict[str, Any]], min_passed: int = 5) -> float | None:
+    """The smallest angle A with at least ``min_passed`` buildings past it and no comeback from A or above."""
+    found = None
+    for rec in reversed(analysis):
+        if rec["came_back"]:
+            break
+        if rec["passed"] >= min_passed:
+            found = float(rec["angle"])
+    return found
+
+
+# ------------------------------------------------------------------------------ output
+def _ci(v: tuple[float, float, float], digits: int = 3) -> str:
+    m, lo, hi = v
+    if math.isnan(m):
+        return "–"
+    if math.isnan(lo):
+        return f"{m:.{digits}g}"
+    return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+
+
+def summary_markdown(summary: list[dict[str, Any]]) -> str:
+    """One table per Gamma: rung x design with intervals."""
+    lines = []
+    for g in sorted({r["gamma"] for r in summary}):
+        lines += [f"#### Gamma = {g:g}", "",
+                  "| rung | design | beds | toppled | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
+                  "final sink (mm) | loss |", "|---|---|---|---|---|---|---|---|"]
+        for r in (r for r in summary if r["gamma"] == g):
+            lines.append(f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} | {_ci(r['max_tilt'])} | "
+                         f"{_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
+    """Kendall tau and the significant orderings of each comparison."""
+    lines = ["| Gamma | richer rung | cheaper rung | designs | shared beds | Kendall tau [95 % bootstrap] | "
+             "significant pairs (richer) | same order on cheaper | also significant there |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for c in comps:
+        lines.append(f"| {c['gamma']:g} | {c['rich']} | {c['cheap']} | {len(c['designs'])} | {len(c['seeds'])} | "
+                     f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}] | {c['n_significant']} | "
+                     f"{c['n_hold']} | {c['n_significant_both']} |")
+    broken = [(c, p) for c in comps for p in c["pairs"] if not p["holds"]]
+    if broken:
+        lines += ["", "Significant orderings of the richer rung that the cheaper rung reverses:", ""]
+        lines += [f"- Gamma {c['gamma']:g}, {c['rich']} vs {c['cheap']}: {p['better']} < {p['worse']} "
+                  f"(loss difference {p['diff_rich']:.2f}, p = {p['p_rich']:.3f})" for c, p in broken]
+    return "\n".join(lines)
+
+
+def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
+    """What ran: per run and Gamma, finished / failed / planned evaluations."""
+    n_designs = len(manifest.get("designs", {})) or 1
+    n_seeds = len(manifest.get("seeds", [])) or 1
+    cnt: dict = defaultdict(lambda: [0, 0])
+    for r in rows:
+        cnt[(r["run"], float(r["gamma"]))][0 if r.get("status") == "ok" else 1] += 1
+    lines = ["| run | Gamma | finished | failed | planned (designs x beds) | wall s per evaluation |",
+             "|---|---|---|---|---|---|"]
+    walls: dict = defaultdict(list)
+    for r in rows:
+        if r.get("eval_wall_s") is not None:
+            walls[(r["run"], float(r["gamma"]))].append(r["eval_wall_s"])
+    for run in manifest.get("runs", {}):
+        for g in manifest.get("gammas", []):
+            ok, bad = cnt.get((run, float(g)), [0, 0])
+            w = walls.get((run, float(g)))
+            lines.append(f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | "
+                         f"{np.median(w):.0f} (median) |" if w else
+                         f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | – |")
+    return "\n".join(lines)
+
+
+def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
+    """Per run and Gamma: h(t) and |theta|(t), mean and 95 % band over beds, one line per design."""
+    from shake_env.plots import _pyplot
+
+    plt = _pyplot()
+    groups: dict = defaultdict(lambda: defaultdict(list))
+    for row in rows:
+        if row.get("status") == "ok":
+            s = _series(series_dir, row["eval_id"])
+            if s is not None:
+                groups[(row["run"], float(row["gamma"]))][row["design_label"]].append((row, s))
+    paths = []
+    folder.mkdir(parents=True, exist_ok=True)
+    for (run, g), by_design in sorted(groups.items()):
+        fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+        for k, (d, items) in enumerate(sorted(by_design.items())):
+            dur = max(r["duration"] for r, _ in items)
+            grid = np.linspace(0.0, dur, int(round(dur * 50)) + 1)
+            for ax, key in zip(axes, ("h_mm", "theta_deg"), strict=True):
+                curves = []
+                for r, s in items:
+                    y = np.abs(s[key]) if key == "theta_deg" else s[key]
+                    yi = np.interp(grid, s["t"], y, right=np.nan)
+                    if r.get("toppled") and key == "theta_deg":
+                        yi[grid > s["t"][-1]] = TOPPLED_DEG  # toppled: lies at 90 deg from then on
+                    curves.append(yi)
+                c = np.array(curves)
+                m = np.nanmean(c, axis=0)
+                n = np.sum(np.isfinite(c), axis=0)
+                sd = np.nanstd(c, axis=0, ddof=1) if len(c) > 1 else np.zeros_like(m)
+                half = 1.96 * sd / np.sqrt(np.maximum(n, 1))
+                color = f"C{k % 10}"
+                ax.plot(grid, m, color=color, label=f"{d} ({len(items)} beds)")
+                ax.fill_between(grid, m - half, m + half, color=color, alpha=0.15, linewidth=0)
+        axes[0].set(xlabel="shaking time t (s)", ylabel="sink h (mm)", title=f"{run}, Gamma = {g:g}: h(t)")
+        axes[1].set(xlabel="shaking time t (s)", ylabel="|tilt| (deg)", title=f"|theta|(t) (toppled = 90)")
+        axes[1].legend(fontsize=7, ncol=2)
+        for ax in axes:
+            ax.grid(alpha=0.3)
+        fig.tight_layout()
+        path = folder / f"bands_{run}_G{g:g}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def plot_ladder(summary: list[dict[str, Any]], folder: Path) -> list[Path]:
+    """Per Gamma: mean loss with its 95 % interval per design (lines) across rungs (x axis)."""
+    from shake_env.plots import _pyplot
+
+    plt = _pyplot()
+    paths = []
+    for g in sorted({r["gamma"] for r in summary}):
+        recs = [r for r in summary if r["gamma"] == g]
+        rungs = sorted({r["rung"] for r in recs}, key=lambda n: (n.split("@")[0] != "fast-4s", n))
+        designs = sorted({r["design"] for r in recs})
+        fig, ax = plt.subplots(figsize=(max(6, 1.3 * len(rungs)), 4.5))
+        for k, d in enumerate(designs):
+            xs, ms, los, his = [], [], [], []
+            for i, rn in enumerate(rungs):
+                r = next((r for r in recs if r["rung"] == rn and r["design"] == d), None)
+                if r is not None:
+                    m, lo, hi = r["loss"]
+                    xs.append(i + 0.06 * (k - len(designs) / 2))
+                    ms.append(m)
+                    los.append(m - lo if not math.isnan(lo) else 0.0)
+                    his.append(hi - m if not math.isnan(hi) else 0.0)
+            ax.errorbar(xs, ms, yerr=[los, his], fmt="o-", ms=4, capsize=2, color=f"C{k % 10}", label=d)
+        ax.set_xticks(range(len(rungs)), rungs, rotation=30, ha="right")
+        ax.set(ylabel="loss = |tilt|/10 deg + sink/10 mm (toppled: 90 deg)",
+               title=f"Fidelity ladder, Gamma = {g:g}: mean loss and 95 % interval over beds")
+        ax.grid(alpha=0.3)
+        ax.legend(fontsize=7, ncol=2)
+        fig.tight_layout()
+        path = folder / f"ladder_G{g:g}.png"
+        fig.savefig(path, dpi=110)
+        plt.close(fig)
+        paths.append(path)
+    return paths
+
+
+def write_report(out: str | Path) -> list[Path]:
+    """``report.md``, ``summary.json`` and ``figures/`` of a ladder folder; returns the paths."""
+    out = Path(out)
+    rows, series_dir = load(out)
+    manifest = json.loads((out / "ladder.json").read_text()) if (out / "ladder.json").exists() else {}
+    table = rung_table(rows, series_dir)
+    summary = summarize(table)
+    comps = [c for g in sorted({k[1] for k in table}) for rich, cheap in COMPARISONS
+             if (c := compare(table, rich, cheap, g)) is not None]
+    topple = toppling_analysis(rows, series_dir)
+    angle = toppling_angle(topple)
+    figs = out / "figures"
+    paths = plot_bands(rows, series_dir, figs) + plot_ladder(summary, figs)
+    n_ok = sum(r.get("status") == "ok" for r in rows)
+    text = [f"# Fidelity ladder: {out}", "",
+            f"{n_ok} evaluations finished, {len(rows) - n_ok} failed. Intervals: 95 % Student t over beds. "
+            f"Toppled runs (past {manifest.get('stop_tilt_deg', '?')} deg or touching a side wall) "
+            "count as 90 deg of tilt.", "", "## What ran", "", coverage_markdown(rows, manifest), "",
+            "## Per rung and design", "", summary_markdown(summary), "## Between rungs", "",
+            comparisons_markdown(comps) if comps else "(no pair of rungs with 3 designs on 3 shared beds yet)", "",
+            "## Toppling angle", "",
+            "| angle A (deg) | runs past A | came back below A - 10 deg | examples |", "|---|---|---|---|"]
+    text += [f"| {r['angle']} | {r['passed']} | {r['came_back']} | {'; '.join(r['examples'])} |" for r in topple]
+    text += ["", "Runs stopped by a side wall are left out (the wall ended their fall). "
+             f"Smallest angle with at least 5 buildings past it and none that came back from it or any larger angle: "
+             f"{'%g deg' % angle if angle is not None else 'not found'}.", ""]
+    text += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in paths]
+    (out / "report.md").write_text("\n".join(text) + "\n")
+
+    def clean(v):
+        if isinstance(v, float) and math.isnan(v):
+            return None
+        if isinstance(v, tuple | list):
+            return [clean(x) for x in v]
+        if isinstance(v, dict):
+            return {k: clean(x) for k, x in v.items()}
+        return v
+
+    (out / "summary.json").write_text(json.dumps(clean({"summary": summary, "comparisons": comps,
+                                                         "toppling": topple, "toppling_angle": angle}), indent=1))
+    return [out / "report.md", out / "summary.json", *paths]

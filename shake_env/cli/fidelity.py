@@ -1,0 +1,89 @@
+"""``shake-env fidelity``: the fidelity ladder (:mod:`agents.ladder`) and its report.
+
+``shake-env fidelity run`` runs or resumes the ladder's evaluations (every finished one is
+stored at once; Ctrl-C loses only those in flight); ``shake-env fidelity report`` writes the
+tables (``report.md``, ``summary.json``) and figures from what has finished so far, saying
+which evaluations ran and which did not.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from ._common import parse_seeds
+
+
+def _floats(text: str) -> list[float]:
+    try:
+        vals = [float(x) for x in text.split(",") if x.strip()]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"bad list {text!r}: give comma-separated numbers") from None
+    if not vals or any(not 0.0 < v <= 10.0 for v in vals):
+        raise argparse.ArgumentTypeError(f"bad Gamma list {text!r}: every Gamma must be in (0, 10]")
+    return vals
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Create the ``fidelity`` sub-command."""
+    p = subparsers.add_parser(
+        "fidelity", help="the fidelity ladder: what each preset keeps of the study's physics",
+        description="Runs the study's designs on rungs that change one thing at a time from the "
+                    "fast preset (building-mass reading, shaking time, box and bed, stiffness) on "
+                    "shared beds, and reports intervals, Kendall tau between rungs and which "
+                    "significant orderings hold. See agents.ladder.")
+    sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    r = sub.add_parser("run", help="run or resume the ladder's evaluations")
+    r.add_argument("--runs", default="fast-4s,fast-areal,box-20,kn-1.2e5",
+                   help="comma list of ladder runs, in queue order (default: "
+                        "fast-4s,fast-areal,box-20,kn-1.2e5; all: see --list)")
+    r.add_argument("--gammas", type=_floats, default=[1.0, 0.5, 1.5],
+                   help="comma list of Gamma, in queue order (default 1.0,0.5,1.5)")
+    r.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-5"),
+                   help="bed seeds: N, LO-HI or a comma list (default 0-5)")
+    r.add_argument("--workers", type=int, default=None,
+                   help="parallel evaluations (spawn processes; default CPU count; 0 = in-process)")
+    r.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
+    r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
+    r.add_argument("--list", action="store_true", help="list the ladder's runs and designs, then exit")
+    for q in (r, sub.add_parser("report", help="tables and figures from the finished evaluations")):
+        q.add_argument("--out", type=Path, default=Path("runs/fidelity"), help="ladder folder (default runs/fidelity)")
+        q.add_argument("--no-progress", action="store_true", help="no progress bar")
+        q.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the ladder or write its report."""
+    from agents import ladder
+
+    if args.action == "report":
+        if not (args.out / "results.csv").exists():
+            print(f"shake-env fidelity: no results in {args.out} (run 'shake-env fidelity run' first)",
+                  file=sys.stderr)
+            return 1
+        from agents import ladder_report
+
+        paths = ladder_report.write_report(args.out)
+        for path in paths:
+            print(path)
+        return 0
+    table = ladder.runs()
+    if args.list:
+        for name, r in table.items():
+            print(f"{name:12s} {r.axis:10s} {r.duration:g} s  {r.note}")
+        for name, d in ladder.design_set().items():
+            print(f"{name:12s} {d.describe()}")
+        return 0
+    names = [x.strip() for x in args.runs.split(",") if x.strip()]
+    unknown = [n for n in names if n not in table]
+    if unknown or not names:
+        print(f"shake-env fidelity: unknown runs {unknown}; known: {', '.join(table)}", file=sys.stderr)
+        return 2
+    counts = ladder.run_ladder(names, args.gammas, args.seeds, args.out, workers=args.workers,
+                               scheduler=args.scheduler, cache_dir=args.cache_dir,
+                               progress=not args.no_progress)
+    print(f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "
+          f"{counts['ok']} ran now, {counts['failed']} failed; results in {args.out / 'results.csv'}")
+    return 0
