@@ -38,7 +38,6 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
-import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -94,6 +93,8 @@ class Run:
         density_ratio: building bulk density / bed effective density in the literal
             convention of :func:`shake_env.evaluate.body_mass` (1 = the study).
         note: what it changes from the base, in words.
+        read_at: shaking times (s) at which the run is read, one rung each (default: the
+            :data:`TIME_RUNGS` within its duration, and the duration).
     """
 
     name: str
@@ -102,10 +103,22 @@ class Run:
     duration: float
     density_ratio: float = 1.0
     note: str = ""
+    read_at: tuple[float, ...] | None = None
+
+    def __post_init__(self) -> None:
+        if not self.duration > 0:
+            raise ValueError(f"run {self.name!r}: duration = {self.duration} must be > 0 s")
+        if self.read_at is None:
+            times = {t for t in TIME_RUNGS if t <= self.duration + 1e-9} | {float(self.duration)}
+            object.__setattr__(self, "read_at", tuple(sorted(times)))
+        if not self.read_at or any(not 0 < t <= self.duration + 1e-9 for t in self.read_at):
+            raise ValueError(
+                f"run {self.name!r}: read_at {self.read_at} must be times in (0, {self.duration:g}] s"
+            )
 
     def rungs(self) -> list[Rung]:
-        """The rungs read from this run: one per :data:`TIME_RUNGS` time within its duration."""
-        return [Rung(self.name, t) for t in TIME_RUNGS if t <= self.duration + 1e-9]
+        """The rungs read from this run, one per time in ``read_at``."""
+        return [Rung(self.name, t) for t in self.read_at]
 
 
 @dataclass(frozen=True)
@@ -124,29 +137,44 @@ class Rung:
 def _bed(n_grains: int, box_m: float, fill_m: float):
     import dem
 
-    return dataclasses.replace(dem.get_preset("fast").bed, n_grains=n_grains, box_width=box_m,
-                               fill_height=fill_m)
+    return dataclasses.replace(
+        dem.get_preset("fast").bed, n_grains=n_grains, box_width=box_m, fill_height=fill_m
+    )
 
 
 def _with_bed(name: str, bed) -> Any:
     import dem
 
     fast = dem.get_preset("fast")
-    return dem.make_preset(name, fast.contact.kn, bed, fast.shake, description=f"fidelity ladder: {name}",
-                           trades="see agents.ladder", max_overlap_ratio=fast.solver.max_overlap_ratio,
-                           settle_max_time=fast.settle_max_time,
-                           body_settle_max_time=fast.body_settle_max_time)
+    return dem.make_preset(
+        name,
+        fast.contact.kn,
+        bed,
+        fast.shake,
+        description=f"fidelity ladder: {name}",
+        trades="see agents.ladder",
+        max_overlap_ratio=fast.solver.max_overlap_ratio,
+        settle_max_time=fast.settle_max_time,
+        body_settle_max_time=fast.body_settle_max_time,
+    )
 
 
 def _stiffer(name: str, kn: float, max_overlap_ratio: float) -> Any:
     import dem
-
     from shake_env.bed_cache import BED_FROM
 
     fast = dem.get_preset("fast")
-    p = dem.make_preset(name, kn, fast.bed, fast.shake, description=f"fidelity ladder: fast at kn = {kn:g}",
-                        trades="see agents.ladder", max_overlap_ratio=max_overlap_ratio,
-                        settle_max_time=fast.settle_max_time, body_settle_max_time=fast.body_settle_max_time)
+    p = dem.make_preset(
+        name,
+        kn,
+        fast.bed,
+        fast.shake,
+        description=f"fidelity ladder: fast at kn = {kn:g}",
+        trades="see agents.ladder",
+        max_overlap_ratio=max_overlap_ratio,
+        settle_max_time=fast.settle_max_time,
+        body_settle_max_time=fast.body_settle_max_time,
+    )
     p.extra[BED_FROM] = fast
     return p
 
@@ -154,7 +182,6 @@ def _stiffer(name: str, kn: float, max_overlap_ratio: float) -> Any:
 def runs() -> dict[str, Run]:
     """Every run of the ladder, by name (cheapest and most decisive first)."""
     import dem
-
     from shake_env.evaluate import AREAL_DENSITY_RATIO
 
     fast = dem.get_preset("fast")
@@ -162,15 +189,31 @@ def runs() -> dict[str, Run]:
     spec = _with_bed("ladder-spec", dem.get_preset("paper").bed)
     out = [
         Run("fast-4s", "time", fast, 4.0, note="fast, literal mass; read at 1, 2, 4 s (the base is @1s)"),
-        Run("fast-areal", "mass", fast, 1.0, AREAL_DENSITY_RATIO,
-            note="building mass per unit area equal to the bed's (density_ratio 2.5, the old default)"),
+        Run(
+            "fast-areal",
+            "mass",
+            fast,
+            1.0,
+            AREAL_DENSITY_RATIO,
+            note="building mass per unit area equal to the bed's (density_ratio 2.5, the old default)",
+        ),
         Run("box-20", "box", box20, 1.0, note="20 cm box, 2200 grains (bed ~6.5 cm)"),
-        Run("kn-1.2e5", "stiffness", _stiffer("ladder-kn1.2e5", 1.2e5, fast.solver.max_overlap_ratio), 1.0,
-            note="kn = 1.2e5 N/m on fast's beds re-settled"),
+        Run(
+            "kn-1.2e5",
+            "stiffness",
+            _stiffer("ladder-kn1.2e5", 1.2e5, fast.solver.max_overlap_ratio),
+            1.0,
+            note="kn = 1.2e5 N/m on fast's beds re-settled",
+        ),
         Run("fast-8s", "time", fast, 8.0, note="fast, literal mass, the study's 8 s"),
         Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn"),
-        Run("strict", "stiffness", _stiffer("ladder-strict", 4e6, 0.10), 1.0,
-            note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled"),
+        Run(
+            "strict",
+            "stiffness",
+            _stiffer("ladder-strict", 4e6, 0.10),
+            1.0,
+            note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled",
+        ),
         Run("corner", "corner", spec, 8.0, note="the SPEC bed x literal mass x 8 s at kn = 1.2e4"),
     ]
     return {r.name: r for r in out}
@@ -180,10 +223,18 @@ BASE = Rung("fast-4s", 1.0)
 """The base rung: ``fast`` with the literal mass, 1 s."""
 
 COMPARISONS: tuple[tuple[str, str], ...] = (
-    ("fast-4s@2s", "fast-4s@1s"), ("fast-4s@4s", "fast-4s@1s"), ("fast-8s@8s", "fast-4s@1s"),
-    ("fast-8s@8s", "fast-4s@4s"), ("fast-4s@1s", "fast-areal@1s"), ("box-20@1s", "fast-4s@1s"),
-    ("spec-bed@1s", "fast-4s@1s"), ("spec-bed@1s", "box-20@1s"), ("kn-1.2e5@1s", "fast-4s@1s"),
-    ("strict@1s", "fast-4s@1s"), ("corner@8s", "fast-8s@8s"), ("corner@8s", "fast-4s@1s"),
+    ("fast-4s@2s", "fast-4s@1s"),
+    ("fast-4s@4s", "fast-4s@1s"),
+    ("fast-8s@8s", "fast-4s@1s"),
+    ("fast-8s@8s", "fast-4s@4s"),
+    ("fast-4s@1s", "fast-areal@1s"),
+    ("box-20@1s", "fast-4s@1s"),
+    ("spec-bed@1s", "fast-4s@1s"),
+    ("spec-bed@1s", "box-20@1s"),
+    ("kn-1.2e5@1s", "fast-4s@1s"),
+    ("strict@1s", "fast-4s@1s"),
+    ("corner@8s", "fast-8s@8s"),
+    ("corner@8s", "fast-4s@1s"),
 )
 """(richer rung, cheaper rung) pairs compared by :func:`compare`."""
 
@@ -194,9 +245,16 @@ def eval_id(run: str, gamma: float, design: str, seed: int) -> str:
     return f"{run}/G{gamma:g}/{design}/s{seed}"
 
 
-def tasks(run_names, gammas, seeds, designs: dict[str, Any], cache_dir=None, series_dir=None,
-          stop_tilt_deg: float = STOP_TILT_DEG, run_table: dict[str, Run] | None = None
-          ) -> list[dict[str, Any]]:
+def tasks(
+    run_names,
+    gammas,
+    seeds,
+    designs: dict[str, Any],
+    cache_dir=None,
+    series_dir=None,
+    stop_tilt_deg: float = STOP_TILT_DEG,
+    run_table: dict[str, Run] | None = None,
+) -> list[dict[str, Any]]:
     """The evaluations of the ladder in queue order: Gamma, run, bed seed, design.
 
     Gamma comes first so that an interrupted ladder has every run at the first Gamma, and a
@@ -209,10 +267,24 @@ def tasks(run_names, gammas, seeds, designs: dict[str, Any], cache_dir=None, ser
     out = []
     for g, rn, s, dn in itertools.product(gammas, run_names, seeds, designs):
         r = allr[rn]
-        out.append({"eval_id": eval_id(rn, g, dn, s), "run": rn, "axis": r.axis, "gamma": float(g),
-                    "seed": int(s), "design_label": dn, "design": designs[dn], "preset": r.preset,
-                    "duration": r.duration, "density_ratio": r.density_ratio, "cache_dir": cache_dir,
-                    "series_dir": series_dir, "stop_tilt_deg": stop_tilt_deg})
+        out.append(
+            {
+                "eval_id": eval_id(rn, g, dn, s),
+                "run": rn,
+                "axis": r.axis,
+                "gamma": float(g),
+                "seed": int(s),
+                "design_label": dn,
+                "design": designs[dn],
+                "preset": r.preset,
+                "duration": r.duration,
+                "read_at": list(r.read_at),
+                "density_ratio": r.density_ratio,
+                "cache_dir": cache_dir,
+                "series_dir": series_dir,
+                "stop_tilt_deg": stop_tilt_deg,
+            }
+        )
     return out
 
 
@@ -232,14 +304,21 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     design = task.pop("design")
     preset = task.pop("preset")
     g = task["gamma"]
-    sc = Scenario(name=f"study-gamma-{g:g}", gamma=g, duration=task["duration"],
-                  density_ratio=task["density_ratio"])
+    sc = Scenario(
+        name=f"study-gamma-{g:g}", gamma=g, duration=task["duration"], density_ratio=task["density_ratio"]
+    )
     row: dict[str, Any] = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir")}
     row["preset"] = preset.name
     row["design"] = design.describe()
     try:
-        res = shake_env.evaluate(design, sc, seed=task["seed"], preset=preset, cache_dir=task["cache_dir"],
-                                 topple_deg=task["stop_tilt_deg"])
+        res = shake_env.evaluate(
+            design,
+            sc,
+            seed=task["seed"],
+            preset=preset,
+            cache_dir=task["cache_dir"],
+            topple_deg=task["stop_tilt_deg"],
+        )
         row.update({k: float(v) for k, v in res.metrics.items()})
         row["status"] = "ok"
         if task.get("series_dir"):
@@ -247,9 +326,13 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
             folder.mkdir(parents=True, exist_ok=True)
             np.savez(folder / series_file(task["eval_id"]), t=res.t, h_mm=res.h_mm, theta_deg=res.theta_deg)
     except dem.DemError as exc:
-        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:400],
-                   failure=(f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable)
-                            else type(exc).__name__))
+        row.update(
+            status="failed",
+            error=f"{type(exc).__name__}: {exc}"[:400],
+            failure=(
+                f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable) else type(exc).__name__
+            ),
+        )
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
 
@@ -262,13 +345,24 @@ def series_file(eid: str) -> str:
 def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg) -> None:
     """Merge what this invocation asks for into ``ladder.json`` (what the folder was asked to run)."""
     old = json.loads(path.read_text()) if path.exists() else {}
-    man = {"runs": old.get("runs", {}), "gammas": old.get("gammas", []), "seeds": old.get("seeds", []),
-           "designs": old.get("designs", {}), "stop_tilt_deg": stop_tilt_deg}
+    man = {
+        "runs": old.get("runs", {}),
+        "gammas": old.get("gammas", []),
+        "seeds": old.get("seeds", []),
+        "designs": old.get("designs", {}),
+        "stop_tilt_deg": stop_tilt_deg,
+    }
     for r in run_list:
-        man["runs"][r.name] = {"axis": r.axis, "preset": r.preset.name, "duration": r.duration,
-                               "density_ratio": r.density_ratio, "note": r.note,
-                               "kn": r.preset.contact.kn, "n_grains": r.preset.bed.n_grains,
-                               "box_width_m": r.preset.bed.box_width}
+        man["runs"][r.name] = {
+            "axis": r.axis,
+            "preset": r.preset.name,
+            "duration": r.duration,
+            "density_ratio": r.density_ratio,
+            "note": r.note,
+            "kn": r.preset.contact.kn,
+            "n_grains": r.preset.bed.n_grains,
+            "box_width_m": r.preset.bed.box_width,
+        }
     man["gammas"] = sorted(set(man["gammas"]) | {float(g) for g in gammas})
     man["seeds"] = sorted(set(man["seeds"]) | {int(s) for s in seeds})
     man["designs"].update({k: d.describe() for k, d in designs.items()})
@@ -276,11 +370,19 @@ def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg)
     path.write_text(json.dumps(man, indent=1))
 
 
-def run_ladder(run_names, gammas=GAMMAS, seeds=range(6), out: str | Path = "runs/fidelity",
-               workers: int | None = None, scheduler: str | None = None, cache_dir=None,
-               progress: bool = True, designs: dict[str, Any] | None = None,
-               stop_tilt_deg: float = STOP_TILT_DEG, run_table: dict[str, Run] | None = None
-               ) -> dict[str, int]:
+def run_ladder(
+    run_names,
+    gammas=GAMMAS,
+    seeds=range(6),
+    out: str | Path = "runs/fidelity",
+    workers: int | None = None,
+    scheduler: str | None = None,
+    cache_dir=None,
+    progress: bool = True,
+    designs: dict[str, Any] | None = None,
+    stop_tilt_deg: float = STOP_TILT_DEG,
+    run_table: dict[str, Run] | None = None,
+) -> dict[str, int]:
     """Run (or resume) the ladder's evaluations into ``out``; returns counts.
 
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
@@ -318,5 +420,3 @@ def run_ladder(run_names, gammas=GAMMAS, seeds=range(6), out: str | Path = "runs
     if bar is not None:
         bar.close()
     return counts
-
-

@@ -13,6 +13,7 @@ finished: a rung with fewer beds than asked says so in its ``n`` column.
 
 from __future__ import annotations
 
+import itertools
 import json
 import math
 from collections import defaultdict
@@ -63,15 +64,37 @@ def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) ->
     tt = row.get("topple_time_s")
     if row.get("toppled") and tt is not None and not math.isnan(tt) and tt <= t + 1e-9:
         sink = float(h[-1])
-        return {"max_tilt": TOPPLED_DEG, "abs_final_tilt": TOPPLED_DEG, "final_tilt": math.nan,
-                "sink": sink, "toppled": 1.0, "loss": loss(TOPPLED_DEG, sink)}
+        return {
+            "max_tilt": TOPPLED_DEG,
+            "abs_final_tilt": TOPPLED_DEG,
+            "final_tilt": math.nan,
+            "sink": sink,
+            "toppled": 1.0,
+            "loss": loss(TOPPLED_DEG, sink),
+        }
     half = 0.5 * (ts[1] - ts[0]) if len(ts) > 1 else 0.01  # samples sit within a step of k / rate
     k = int(np.searchsorted(ts, t + half, side="right")) - 1
     if k < 0 or ts[k] < t - half:
         raise ValueError(f"{row['eval_id']}: its series ends at {ts[-1]:.3g} s, before t = {t:g} s")
     th_k, h_k = float(th[k]), float(h[k])
-    return {"max_tilt": float(np.max(np.abs(th[: k + 1]))), "abs_final_tilt": abs(th_k), "final_tilt": th_k,
-            "sink": h_k, "toppled": 0.0, "loss": loss(abs(th_k), h_k)}
+    return {
+        "max_tilt": float(np.max(np.abs(th[: k + 1]))),
+        "abs_final_tilt": abs(th_k),
+        "final_tilt": th_k,
+        "sink": h_k,
+        "toppled": 0.0,
+        "loss": loss(abs(th_k), h_k),
+    }
+
+
+def read_times(row: dict[str, Any]) -> list[float]:
+    """The rung times of a stored row (its ``read_at``; rows without it: the ladder's time rungs)."""
+    r = row.get("read_at")
+    if isinstance(r, str) and r:
+        return [float(t) for t in json.loads(r)]
+    if isinstance(r, list | tuple):
+        return [float(t) for t in r]
+    return [t for t in TIME_RUNGS if t <= row["duration"] + 1e-9]
 
 
 def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict[int, dict[str, float]]]]:
@@ -83,10 +106,9 @@ def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict
         s = _series(series_dir, row["eval_id"])
         if s is None:
             continue
-        for t in TIME_RUNGS:
-            if t <= row["duration"] + 1e-9:
-                name = f"{row['run']}@{t:g}s"
-                out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = rung_values(row, s, t)
+        for t in read_times(row):
+            name = f"{row['run']}@{t:g}s"
+            out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = rung_values(row, s, t)
     return out
 
 
@@ -113,16 +135,23 @@ def summarize(table) -> list[dict[str, Any]]:
     for (rung, g), by_design in sorted(table.items()):
         for d, by_seed in by_design.items():
             vals = list(by_seed.values())
-            rec = {"rung": rung, "gamma": g, "design": d, "n": len(vals),
-                   "toppled": int(sum(v["toppled"] for v in vals)), "seeds": sorted(by_seed)}
+            rec = {
+                "rung": rung,
+                "gamma": g,
+                "design": d,
+                "n": len(vals),
+                "toppled": int(sum(v["toppled"] for v in vals)),
+                "seeds": sorted(by_seed),
+            }
             for m in METRICS:
                 rec[m] = interval([v[m] for v in vals])
             out.append(rec)
     return out
 
 
-def compare(table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alpha: float = 0.05
-            ) -> dict[str, Any] | None:
+def compare(
+    table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alpha: float = 0.05
+) -> dict[str, Any] | None:
     """Order of the designs by mean loss on two rungs, on the beds both have for every design.
 
     Returns ``tau`` (Kendall), its bootstrap 95 % interval (``scipy.stats.bootstrap``, beds
@@ -152,11 +181,17 @@ def compare(table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alph
     tau = float(tau_of(np.arange(len(seeds))))
     lo = hi = math.nan
     if len(seeds) >= 3 and np.isfinite(tau):
-        res = stats.bootstrap((np.arange(len(seeds)),), tau_of, n_resamples=n_boot, vectorized=False,
-                              method="percentile", random_state=np.random.default_rng(0))
+        res = stats.bootstrap(
+            (np.arange(len(seeds)),),
+            tau_of,
+            n_resamples=n_boot,
+            vectorized=False,
+            method="percentile",
+            random_state=np.random.default_rng(0),
+        )
         lo, hi = (float(v) for v in res.confidence_interval)
     pairs = []
-    for i, j in ((i, j) for i in range(len(designs)) for j in range(i + 1, len(designs))):
+    for i, j in itertools.combinations(range(len(designs)), 2):
         da, db = la[i] - la[j], lb[i] - lb[j]
         if np.allclose(da, 0.0):
             continue
@@ -164,14 +199,30 @@ def compare(table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alph
         if not p_rich < alpha:
             continue
         p_cheap = float(stats.ttest_rel(lb[i], lb[j]).pvalue) if not np.allclose(db, 0.0) else 1.0
-        pairs.append({"better": designs[i] if da.mean() < 0 else designs[j],
-                      "worse": designs[j] if da.mean() < 0 else designs[i],
-                      "diff_rich": float(abs(da.mean())), "p_rich": p_rich,
-                      "holds": bool(np.sign(da.mean()) == np.sign(db.mean())),
-                      "significant_cheap": bool(p_cheap < alpha and np.sign(da.mean()) == np.sign(db.mean()))})
-    return {"rich": rich, "cheap": cheap, "gamma": gamma, "designs": designs, "seeds": seeds, "tau": tau,
-            "tau_lo": lo, "tau_hi": hi, "pairs": pairs, "n_significant": len(pairs),
-            "n_hold": sum(p["holds"] for p in pairs), "n_significant_both": sum(p["significant_cheap"] for p in pairs)}
+        pairs.append(
+            {
+                "better": designs[i] if da.mean() < 0 else designs[j],
+                "worse": designs[j] if da.mean() < 0 else designs[i],
+                "diff_rich": float(abs(da.mean())),
+                "p_rich": p_rich,
+                "holds": bool(np.sign(da.mean()) == np.sign(db.mean())),
+                "significant_cheap": bool(p_cheap < alpha and np.sign(da.mean()) == np.sign(db.mean())),
+            }
+        )
+    return {
+        "rich": rich,
+        "cheap": cheap,
+        "gamma": gamma,
+        "designs": designs,
+        "seeds": seeds,
+        "tau": tau,
+        "tau_lo": lo,
+        "tau_hi": hi,
+        "pairs": pairs,
+        "n_significant": len(pairs),
+        "n_hold": sum(p["holds"] for p in pairs),
+        "n_significant_both": sum(p["significant_cheap"] for p in pairs),
+    }
 
 
 def toppling_analysis(rows, series_dir: Path, angles=tuple(range(10, 81, 5))) -> list[dict[str, Any]]:
@@ -196,7 +247,7 @@ def toppling_analysis(rows, series_dir: Path, angles=tuple(range(10, 81, 5))) ->
             if len(above) == 0:
                 continue
             passed += 1
-            later = th[above[0]:]
+            later = th[above[0] :]
             if later.min() < a - COMEBACK_DEG:
                 back += 1
                 worst.append(f"{row['eval_id']} (max {th.max():.0f}, later {later.min():.0f})")
@@ -234,30 +285,43 @@ def summary_markdown(summary: list[dict[str, Any]]) -> str:
     """One table per Gamma: rung x design with intervals."""
     lines = []
     for g in sorted({r["gamma"] for r in summary}):
-        lines += [f"#### Gamma = {g:g}", "",
-                  "| rung | design | beds | toppled | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
-                  "final sink (mm) | loss |", "|---|---|---|---|---|---|---|---|"]
+        lines += [
+            f"#### Gamma = {g:g}",
+            "",
+            "| rung | design | beds | toppled | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
+            "final sink (mm) | loss |",
+            "|---|---|---|---|---|---|---|---|",
+        ]
         for r in (r for r in summary if r["gamma"] == g):
-            lines.append(f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} | {_ci(r['max_tilt'])} | "
-                         f"{_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |")
+            lines.append(
+                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} | {_ci(r['max_tilt'])} | "
+                f"{_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |"
+            )
         lines.append("")
     return "\n".join(lines)
 
 
 def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
     """Kendall tau and the significant orderings of each comparison."""
-    lines = ["| Gamma | richer rung | cheaper rung | designs | shared beds | Kendall tau [95 % bootstrap] | "
-             "significant pairs (richer) | same order on cheaper | also significant there |",
-             "|---|---|---|---|---|---|---|---|---|"]
+    lines = [
+        "| Gamma | richer rung | cheaper rung | designs | shared beds | Kendall tau [95 % bootstrap] | "
+        "significant pairs (richer) | same order on cheaper | also significant there |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for c in comps:
-        lines.append(f"| {c['gamma']:g} | {c['rich']} | {c['cheap']} | {len(c['designs'])} | {len(c['seeds'])} | "
-                     f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}] | {c['n_significant']} | "
-                     f"{c['n_hold']} | {c['n_significant_both']} |")
+        lines.append(
+            f"| {c['gamma']:g} | {c['rich']} | {c['cheap']} | {len(c['designs'])} | {len(c['seeds'])} | "
+            f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}] | {c['n_significant']} | "
+            f"{c['n_hold']} | {c['n_significant_both']} |"
+        )
     broken = [(c, p) for c in comps for p in c["pairs"] if not p["holds"]]
     if broken:
         lines += ["", "Significant orderings of the richer rung that the cheaper rung reverses:", ""]
-        lines += [f"- Gamma {c['gamma']:g}, {c['rich']} vs {c['cheap']}: {p['better']} < {p['worse']} "
-                  f"(loss difference {p['diff_rich']:.2f}, p = {p['p_rich']:.3f})" for c, p in broken]
+        lines += [
+            f"- Gamma {c['gamma']:g}, {c['rich']} vs {c['cheap']}: {p['better']} < {p['worse']} "
+            f"(loss difference {p['diff_rich']:.2f}, p = {p['p_rich']:.3f})"
+            for c, p in broken
+        ]
     return "\n".join(lines)
 
 
@@ -268,8 +332,10 @@ def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
     cnt: dict = defaultdict(lambda: [0, 0])
     for r in rows:
         cnt[(r["run"], float(r["gamma"]))][0 if r.get("status") == "ok" else 1] += 1
-    lines = ["| run | Gamma | finished | failed | planned (designs x beds) | wall s per evaluation |",
-             "|---|---|---|---|---|---|"]
+    lines = [
+        "| run | Gamma | finished | failed | planned (designs x beds) | wall s per evaluation |",
+        "|---|---|---|---|---|---|",
+    ]
     walls: dict = defaultdict(list)
     for r in rows:
         if r.get("eval_wall_s") is not None:
@@ -278,9 +344,11 @@ def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
         for g in manifest.get("gammas", []):
             ok, bad = cnt.get((run, float(g)), [0, 0])
             w = walls.get((run, float(g)))
-            lines.append(f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | "
-                         f"{np.median(w):.0f} (median) |" if w else
-                         f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | – |")
+            lines.append(
+                f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | {np.median(w):.0f} (median) |"
+                if w
+                else f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | – |"
+            )
     return "\n".join(lines)
 
 
@@ -301,12 +369,12 @@ def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
         for k, (d, items) in enumerate(sorted(by_design.items())):
             dur = max(r["duration"] for r, _ in items)
-            grid = np.linspace(0.0, dur, int(round(dur * 50)) + 1)
+            grid = np.linspace(0.0, dur, round(dur * 50) + 1)
             for ax, key in zip(axes, ("h_mm", "theta_deg"), strict=True):
                 curves = []
                 for r, s in items:
                     y = np.abs(s[key]) if key == "theta_deg" else s[key]
-                    yi = np.interp(grid, s["t"], y, right=np.nan)
+                    yi = np.interp(grid, s["t"], y)  # holds the last sample (a toppled run's sink)
                     if r.get("toppled") and key == "theta_deg":
                         yi[grid > s["t"][-1]] = TOPPLED_DEG  # toppled: lies at 90 deg from then on
                     curves.append(yi)
@@ -319,7 +387,7 @@ def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
                 ax.plot(grid, m, color=color, label=f"{d} ({len(items)} beds)")
                 ax.fill_between(grid, m - half, m + half, color=color, alpha=0.15, linewidth=0)
         axes[0].set(xlabel="shaking time t (s)", ylabel="sink h (mm)", title=f"{run}, Gamma = {g:g}: h(t)")
-        axes[1].set(xlabel="shaking time t (s)", ylabel="|tilt| (deg)", title=f"|theta|(t) (toppled = 90)")
+        axes[1].set(xlabel="shaking time t (s)", ylabel="|tilt| (deg)", title="|theta|(t) (toppled = 90)")
         axes[1].legend(fontsize=7, ncol=2)
         for ax in axes:
             ax.grid(alpha=0.3)
@@ -354,8 +422,10 @@ def plot_ladder(summary: list[dict[str, Any]], folder: Path) -> list[Path]:
                     his.append(hi - m if not math.isnan(hi) else 0.0)
             ax.errorbar(xs, ms, yerr=[los, his], fmt="o-", ms=4, capsize=2, color=f"C{k % 10}", label=d)
         ax.set_xticks(range(len(rungs)), rungs, rotation=30, ha="right")
-        ax.set(ylabel="loss = |tilt|/10 deg + sink/10 mm (toppled: 90 deg)",
-               title=f"Fidelity ladder, Gamma = {g:g}: mean loss and 95 % interval over beds")
+        ax.set(
+            ylabel="loss = |tilt|/10 deg + sink/10 mm (toppled: 90 deg)",
+            title=f"Fidelity ladder, Gamma = {g:g}: mean loss and 95 % interval over beds",
+        )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
         fig.tight_layout()
@@ -373,25 +443,50 @@ def write_report(out: str | Path) -> list[Path]:
     manifest = json.loads((out / "ladder.json").read_text()) if (out / "ladder.json").exists() else {}
     table = rung_table(rows, series_dir)
     summary = summarize(table)
-    comps = [c for g in sorted({k[1] for k in table}) for rich, cheap in COMPARISONS
-             if (c := compare(table, rich, cheap, g)) is not None]
+    comps = [
+        c
+        for g in sorted({k[1] for k in table})
+        for rich, cheap in COMPARISONS
+        if (c := compare(table, rich, cheap, g)) is not None
+    ]
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)
     figs = out / "figures"
     paths = plot_bands(rows, series_dir, figs) + plot_ladder(summary, figs)
     n_ok = sum(r.get("status") == "ok" for r in rows)
-    text = [f"# Fidelity ladder: {out}", "",
-            f"{n_ok} evaluations finished, {len(rows) - n_ok} failed. Intervals: 95 % Student t over beds. "
-            f"Toppled runs (past {manifest.get('stop_tilt_deg', '?')} deg or touching a side wall) "
-            "count as 90 deg of tilt.", "", "## What ran", "", coverage_markdown(rows, manifest), "",
-            "## Per rung and design", "", summary_markdown(summary), "## Between rungs", "",
-            comparisons_markdown(comps) if comps else "(no pair of rungs with 3 designs on 3 shared beds yet)", "",
-            "## Toppling angle", "",
-            "| angle A (deg) | runs past A | came back below A - 10 deg | examples |", "|---|---|---|---|"]
-    text += [f"| {r['angle']} | {r['passed']} | {r['came_back']} | {'; '.join(r['examples'])} |" for r in topple]
-    text += ["", "Runs stopped by a side wall are left out (the wall ended their fall). "
-             f"Smallest angle with at least 5 buildings past it and none that came back from it or any larger angle: "
-             f"{'%g deg' % angle if angle is not None else 'not found'}.", ""]
+    text = [
+        f"# Fidelity ladder: {out}",
+        "",
+        f"{n_ok} evaluations finished, {len(rows) - n_ok} failed. Intervals: 95 % Student t over beds. "
+        f"Toppled runs (past {manifest.get('stop_tilt_deg', '?')} deg or touching a side wall) "
+        "count as 90 deg of tilt.",
+        "",
+        "## What ran",
+        "",
+        coverage_markdown(rows, manifest),
+        "",
+        "## Per rung and design",
+        "",
+        summary_markdown(summary),
+        "## Between rungs",
+        "",
+        comparisons_markdown(comps) if comps else "(no pair of rungs with 3 designs on 3 shared beds yet)",
+        "",
+        "## Toppling angle",
+        "",
+        "| angle A (deg) | runs past A | came back below A - 10 deg | examples |",
+        "|---|---|---|---|",
+    ]
+    text += [
+        f"| {r['angle']} | {r['passed']} | {r['came_back']} | {'; '.join(r['examples'])} |" for r in topple
+    ]
+    text += [
+        "",
+        "Runs stopped by a side wall are left out (the wall ended their fall). Smallest angle with at "
+        "least 5 buildings past it and none that came back from it or any larger angle: "
+        f"{f'{angle:g} deg' if angle is not None else 'not found'}.",
+        "",
+    ]
     text += ["## Figures", ""] + [f"![{p.stem}](figures/{p.name})" for p in paths]
     (out / "report.md").write_text("\n".join(text) + "\n")
 
@@ -404,6 +499,10 @@ def write_report(out: str | Path) -> list[Path]:
             return {k: clean(x) for k, x in v.items()}
         return v
 
-    (out / "summary.json").write_text(json.dumps(clean({"summary": summary, "comparisons": comps,
-                                                         "toppling": topple, "toppling_angle": angle}), indent=1))
+    (out / "summary.json").write_text(
+        json.dumps(
+            clean({"summary": summary, "comparisons": comps, "toppling": topple, "toppling_angle": angle}),
+            indent=1,
+        )
+    )
     return [out / "report.md", out / "summary.json", *paths]

@@ -304,6 +304,117 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
     return "\n".join(lines)
 
 
+# ------------------------------------------------------------------------------ evaluation script
+@dataclass(frozen=True)
+class EvaluationRun:
+    """A whole evaluation in LAMMPS: release the placed body, then shake with the wiggle law.
+
+    Attributes:
+        ke_threshold: the release ends at the first check with total kinetic energy below this, J.
+        check_every: steps between kinetic-energy checks (dem: ``settle_check_interval / dt``).
+        min_release_steps: steps before the first check that may end the release.
+        max_release_steps: steps after which the release stops regardless (LAMMPS then says so).
+        shake_steps: steps of shaking.
+        sample_every: thermo interval while shaking, steps (the h/theta samples).
+        amplitude: wiggle amplitude A, m (walls at ``A (1 - cos 2 pi f t)``).
+        frequency: f, Hz.
+        box_width: distance between the side walls, m.
+        track: (id_a, id_b): LAMMPS atom ids of two body members whose positions are printed.
+    """
+
+    ke_threshold: float
+    check_every: int
+    min_release_steps: int
+    max_release_steps: int
+    shake_steps: int
+    sample_every: int
+    amplitude: float
+    frequency: float
+    box_width: float
+    track: tuple[int, int]
+
+
+def evaluation_script(data_file: str, rigid_infile: str, contact: ContactParams, solver: SolverParams,
+                      run: EvaluationRun) -> str:
+    """LAMMPS input of one design evaluation: the bed with a placed ``fix rigid`` body.
+
+    The walls are at rest while the body is released (``fix halt`` ends that run at the first
+    check with ``KE < ke_threshold``: grains' ``ke`` + ``erotate/sphere`` + the body's
+    ``ke/rigid`` + ``erotate/rigid``, dem's :meth:`Simulation.kinetic_energy`); then they are
+    defined again with ``wiggle`` (LAMMPS counts the wiggle from the fix's definition, so the
+    shaking starts at rest at x_w = 0) and the positions of the two tracked body atoms are
+    printed every ``sample_every`` steps. Re-defining the wall fixes drops the grains' wall
+    contact history once, when the bed is at rest (dem keeps it).
+    """
+    c = contact
+    if solver.gravity[0] != 0.0:
+        raise ValueError("the LAMMPS export supports vertical gravity only")
+    g = -solver.gravity[1]
+    pair = " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu))) + " 1"
+    wall = (f"granular hooke {_f(c.kn)} {_f(c.gamma_n)} tangential linear_history {_f(c.kt)} "
+            f"{_f(c.gamma_t / c.gamma_n if c.gamma_n > 0 else 0.0)} {_f(c.mu_wall)} "
+            "damping mass_velocity limit_damping")
+    wiggle = f"wiggle x {_f(run.amplitude)} {_f(1.0 / run.frequency)}"
+    a, b = run.track
+    w = _f(run.box_width)
+    lines = [
+        "# one design evaluation (release, then shaking), written by dem.lammps",
+        "units si", "dimension 2", "atom_style sphere", "atom_modify map array", "boundary f f p",
+        "comm_modify vel yes", f"read_data {data_file}",
+        "variable total_mass equal mass(all)", 'print "DEM_TOTAL_MASS ${total_mass}"',
+        "group grains type 1", "group intruder type 2",
+        f"neighbor {_f(solver.skin)} bin", "neigh_modify delay 0 every 1 check yes exclude type 2 2",
+        f"pair_style gran/hooke/history {pair} limit_damping", "pair_coeff * *",
+        f"timestep {_f(solver.dt)}",
+        f"fix grav all gravity {_f(g)} vector 0 -1 0",
+        "fix integrate grains nve/sphere",
+        f"fix body intruder rigid single infile {rigid_infile}",
+        f"fix sides all wall/gran {wall} xplane 0.0 {w}",
+        f"fix floor all wall/gran {wall} yplane 0.0 NULL",
+        "fix plane all enforce2d",
+        "compute ke grains ke", "compute rke grains erotate/sphere",
+        "compute kb intruder ke/rigid body", "compute rb intruder erotate/rigid body",
+        "variable ketot equal c_ke+c_rke+c_kb+c_rb",
+        f"variable xa equal x[{a}]", f"variable ya equal y[{a}]",
+        f"variable xb equal x[{b}]", f"variable yb equal y[{b}]",
+        "thermo_style custom step v_ketot v_xa v_ya v_xb v_yb",
+        "thermo_modify norm no flush yes format float %.15g",
+        f"thermo {run.check_every}",
+        'print "DEM_PHASE release"',
+        f"run {run.min_release_steps}",
+        f"fix halt all halt {run.check_every} v_ketot < {_f(run.ke_threshold)} error continue",
+        f"run {max(run.max_release_steps - run.min_release_steps, 1)}",
+        "unfix halt",
+        'print "DEM_PHASE shake"',
+        "unfix sides", "unfix floor",
+        f"fix sides all wall/gran {wall} xplane 0.0 {w} {wiggle}",
+        f"fix floor all wall/gran {wall} yplane 0.0 NULL {wiggle}",
+        f"thermo {run.sample_every}",
+        f"run {run.shake_steps}",
+        "",
+    ]
+    return "\n".join(lines)
+
+
+def parse_thermo(text: str) -> list[dict[str, np.ndarray]]:
+    """Every thermo table of a LAMMPS log, in order: ``{column: values}`` per ``run``."""
+    tables = []
+    lines = text.splitlines()
+    for k, line in enumerate(lines):
+        head = line.split()
+        if not head or head[0] != "Step":
+            continue
+        rows = []
+        for row in lines[k + 1:]:
+            parts = row.split()
+            if len(parts) != len(head) or not re.match(r"^\d+$", parts[0]):
+                break
+            rows.append([float(v) for v in parts])
+        arr = np.array(rows).reshape(-1, len(head))
+        tables.append({h: arr[:, i] for i, h in enumerate(head)})
+    return tables
+
+
 # ------------------------------------------------------------------------------ running
 @dataclass
 class LammpsResult:

@@ -211,7 +211,8 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             topple_deg`` or a particle of the building reaches a side wall: the building has
             toppled (``metrics["toppled"] = 1.0``, ``metrics["topple_time_s"]`` the time since
             shaking began, ``metrics["shake_time_s"]`` the shaking actually simulated), and
-            the reward scores its tilt as 90 degrees. The trajectory up to the stop is bitwise
+            the reward scores its tilt as 90 degrees (``topple_time_s`` is only present for a
+            toppled building). The trajectory up to the stop is bitwise
             the one without a stop.
 
     Returns:
@@ -332,7 +333,6 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         "max_overlap_ratio": float(sim.max_overlap_seen),
         "shake_time_s": (sim.step - shake_step) * sim.dt,
         "toppled": 1.0 if toppled_at else 0.0,
-        "topple_time_s": toppled_at[0] if toppled_at else math.nan,
         "release_time_s": float(release_time),
         "n_particles": float(body.n_particles),
         "mass_kg": float(mass),
@@ -340,6 +340,8 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         "bed_effective_density": float(rho_eff),
         "peak_accel_g": sc.peak_acceleration_g(p),
     }
+    if toppled_at:
+        metrics["topple_time_s"] = float(toppled_at[0])
     terms = reward.terms(metrics)
     metrics["wall_time_s"] = time.perf_counter() - wall0
     result = Result(design=design, scenario=sc_in.name, seed=seed, preset=p.name, metrics=metrics,

@@ -19,7 +19,6 @@ import numpy as np
 
 from .params_check import check_number
 
-
 TOPPLED_TILT_DEG = 90.0
 """The tilt a toppled building is scored with (``metrics["toppled"]``), degrees."""
 

@@ -28,27 +28,57 @@ def _floats(text: str) -> list[float]:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Create the ``fidelity`` sub-command."""
     p = subparsers.add_parser(
-        "fidelity", help="the fidelity ladder: what each preset keeps of the study's physics",
+        "fidelity",
+        help="the fidelity ladder: what each preset keeps of the study's physics",
         description="Runs the study's designs on rungs that change one thing at a time from the "
-                    "fast preset (building-mass reading, shaking time, box and bed, stiffness) on "
-                    "shared beds, and reports intervals, Kendall tau between rungs and which "
-                    "significant orderings hold. See agents.ladder.")
+        "fast preset (building-mass reading, shaking time, box and bed, stiffness) on "
+        "shared beds, and reports intervals, Kendall tau between rungs and which "
+        "significant orderings hold. See agents.ladder.",
+    )
     sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     r = sub.add_parser("run", help="run or resume the ladder's evaluations")
-    r.add_argument("--runs", default="fast-4s,fast-areal,box-20,kn-1.2e5",
-                   help="comma list of ladder runs, in queue order (default: "
-                        "fast-4s,fast-areal,box-20,kn-1.2e5; all: see --list)")
-    r.add_argument("--gammas", type=_floats, default=[1.0, 0.5, 1.5],
-                   help="comma list of Gamma, in queue order (default 1.0,0.5,1.5)")
-    r.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-5"),
-                   help="bed seeds: N, LO-HI or a comma list (default 0-5)")
-    r.add_argument("--workers", type=int, default=None,
-                   help="parallel evaluations (spawn processes; default CPU count; 0 = in-process)")
+    r.add_argument(
+        "--runs",
+        default="fast-4s,fast-areal,box-20,kn-1.2e5",
+        help="comma list of ladder runs, in queue order (default: "
+        "fast-4s,fast-areal,box-20,kn-1.2e5; all: see --list)",
+    )
+    r.add_argument(
+        "--gammas",
+        type=_floats,
+        default=[1.0, 0.5, 1.5],
+        help="comma list of Gamma, in queue order (default 1.0,0.5,1.5)",
+    )
+    r.add_argument(
+        "--seeds",
+        type=parse_seeds,
+        default=parse_seeds("0-5"),
+        help="bed seeds: N, LO-HI or a comma list (default 0-5)",
+    )
+    r.add_argument(
+        "--workers",
+        type=int,
+        default=None,
+        help="parallel evaluations (spawn processes; default CPU count; 0 = in-process)",
+    )
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
     r.add_argument("--list", action="store_true", help="list the ladder's runs and designs, then exit")
-    for q in (r, sub.add_parser("report", help="tables and figures from the finished evaluations")):
-        q.add_argument("--out", type=Path, default=Path("runs/fidelity"), help="ladder folder (default runs/fidelity)")
+    pe = sub.add_parser("peer", help="the same evaluation in dem and LAMMPS on shared beds (needs [bench])")
+    pe.add_argument(
+        "--designs", default="no-ring,ring", help="comma list of reference designs (default no-ring,ring)"
+    )
+    pe.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-5"), help="bed seeds (default 0-5)")
+    pe.add_argument("--preset", default="fast", help="preset (default fast)")
+    pe.add_argument("--gamma", type=float, default=1.0, help="Gamma of the wiggle shaking (default 1.0)")
+    pe.add_argument("--duration", type=float, default=1.0, help="shaking time, s (default 1.0)")
+    pe.add_argument("--workers", type=int, default=None, help="parallel runs (default CPU count)")
+    pe.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
+    pe.set_defaults(out_default="runs/peer")
+    for q in (r, sub.add_parser("report", help="tables and figures from the finished evaluations"), pe):
+        q.add_argument(
+            "--out", type=Path, default=Path("runs/fidelity"), help="ladder folder (default runs/fidelity)"
+        )
         q.add_argument("--no-progress", action="store_true", help="no progress bar")
         q.set_defaults(func=run)
     return p
@@ -58,10 +88,14 @@ def run(args: argparse.Namespace) -> int:
     """Run the ladder or write its report."""
     from agents import ladder
 
+    if args.action == "peer":
+        return _peer(args)
     if args.action == "report":
         if not (args.out / "results.csv").exists():
-            print(f"shake-env fidelity: no results in {args.out} (run 'shake-env fidelity run' first)",
-                  file=sys.stderr)
+            print(
+                f"shake-env fidelity: no results in {args.out} (run 'shake-env fidelity run' first)",
+                file=sys.stderr,
+            )
             return 1
         from agents import ladder_report
 
@@ -81,9 +115,52 @@ def run(args: argparse.Namespace) -> int:
     if unknown or not names:
         print(f"shake-env fidelity: unknown runs {unknown}; known: {', '.join(table)}", file=sys.stderr)
         return 2
-    counts = ladder.run_ladder(names, args.gammas, args.seeds, args.out, workers=args.workers,
-                               scheduler=args.scheduler, cache_dir=args.cache_dir,
-                               progress=not args.no_progress)
-    print(f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "
-          f"{counts['ok']} ran now, {counts['failed']} failed; results in {args.out / 'results.csv'}")
+    counts = ladder.run_ladder(
+        names,
+        args.gammas,
+        args.seeds,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        cache_dir=args.cache_dir,
+        progress=not args.no_progress,
+    )
+    print(
+        f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "
+        f"{counts['ok']} ran now, {counts['failed']} failed; results in {args.out / 'results.csv'}"
+    )
+    return 0
+
+
+def _peer(args: argparse.Namespace) -> int:
+    from agents import peer
+    from dem.lammps import lammps_binary
+    from shake_env import Design
+
+    if lammps_binary() is None:
+        print(
+            "shake-env fidelity peer: LAMMPS is not installed (pip install 'shake-env[bench]')",
+            file=sys.stderr,
+        )
+        return 1
+    try:
+        designs = {n.strip(): Design.reference(n.strip()) for n in args.designs.split(",") if n.strip()}
+    except ValueError as exc:
+        print(f"shake-env fidelity peer: {exc}", file=sys.stderr)
+        return 2
+    out = args.out if args.out != Path("runs/fidelity") else Path("runs/peer")
+    rows = peer.run_peer(
+        designs,
+        args.seeds,
+        args.preset,
+        args.gamma,
+        args.duration,
+        out,
+        args.workers,
+        args.cache_dir,
+        progress=not args.no_progress,
+    )
+    text = peer.agreement_markdown(peer.agreement(rows))
+    (out / "agreement.md").write_text(text + "\n")
+    print(text)
     return 0

@@ -23,9 +23,9 @@ def test_reference_bodies_end_to_end(tiny_cache, name):
     np.testing.assert_allclose(np.diff(r.t), 0.01, rtol=1e-3)
     assert r.h_mm[0] == 0.0 and m["max_tilt_deg"] >= abs(m["final_tilt_deg"])
     assert m["max_overlap_ratio"] < TINY.solver.max_overlap_ratio
-    # isodense: bulk density = bed effective density (quasi-2D: per mean grain diameter)
-    assert m["mass_kg"] == pytest.approx(m["bed_effective_density"] * r.design.build().area
-                                         * 2 * TINY.bed.r_mean, rel=0.02)
+    # the study's literal reading: M = rho_eff x area x the body's own thickness (1 mm particles)
+    assert m["mass_kg"] == pytest.approx(m["bed_effective_density"] * r.design.build().area * 1e-3, rel=1e-12)
+    assert m["toppled"] == 0.0 and "topple_time_s" not in m
     assert m["n_particles"] == d.n_particles
     assert r.reward == pytest.approx(-(abs(m["final_tilt_deg"]) / 10 + max(m["final_sink_mm"], 0) / 10))
     flat = r.to_dict()

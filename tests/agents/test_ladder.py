@@ -1,0 +1,135 @@
+"""The fidelity ladder: nested time rungs, resume, statistics on known answers, report, CLI errors."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import dem
+from agents import ladder
+from agents import ladder_report as lr
+from shake_env import Design, Scenario, evaluate
+from shake_env.cli import main as cli_main
+
+TINY = dem.get_preset("tiny")
+
+
+def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path):
+    table = {"long": ladder.Run("long", "time", TINY, 0.2, read_at=(0.1, 0.2)),
+             "short": ladder.Run("short", "time", TINY, 0.1)}
+    designs = {"no-ring": Design.no_ring(), "ring": Design.ring()}
+    out = tmp_path / "lad"
+    kw = dict(gammas=(1.0,), seeds=[0], out=out, workers=0, cache_dir=bed_cache, progress=False,
+              designs=designs, run_table=table)
+    c = ladder.run_ladder(["long", "short"], **kw)
+    assert c == {"planned": 4, "skipped": 0, "ok": 4, "failed": 0}
+    assert ladder.run_ladder(["long", "short"], **kw)["skipped"] == 4  # resumed: nothing re-run
+    rows, series = lr.load(out)
+    t = lr.rung_table(rows, series)
+    for d in designs:
+        at = t[("long@0.1s", 1.0)][d][0]
+        short = evaluate(designs[d], Scenario(name="s", gamma=1.0, duration=0.1), seed=0, preset=TINY,
+                         cache_dir=bed_cache, topple_deg=ladder.STOP_TILT_DEG).metrics
+        # the first 0.1 s of a 0.2 s run are bitwise the 0.1 s run
+        assert at["sink"] == short["final_sink_mm"] and at["final_tilt"] == short["final_tilt_deg"]
+        assert at["max_tilt"] == short["max_tilt_deg"]
+        assert t[("short@0.1s", 1.0)][d][0] == at
+    man = json.loads((out / "ladder.json").read_text())
+    assert set(man["runs"]) == {"long", "short"} and man["seeds"] == [0]
+    paths = lr.write_report(out)
+    text = (out / "report.md").read_text()
+    assert "## What ran" in text and "long@0.2s" in text and all(p.exists() for p in paths)
+    assert any(p.suffix == ".png" for p in paths)
+
+
+def test_run_rejects_bad_read_times():
+    with pytest.raises(ValueError, match="read_at"):
+        ladder.Run("x", "time", TINY, 1.0, read_at=(2.0,))
+    with pytest.raises(ValueError, match="duration"):
+        ladder.Run("x", "time", TINY, 0.0)
+
+
+def test_ladder_runs_and_designs_are_as_documented():
+    runs = ladder.runs()
+    assert {"fast-4s", "fast-areal", "box-20", "kn-1.2e5", "fast-8s", "spec-bed", "strict", "corner"} <= set(runs)
+    fast = dem.get_preset("fast")
+    assert runs["fast-4s"].preset == fast and runs["fast-4s"].read_at == (1.0, 2.0, 4.0)
+    assert runs["fast-areal"].density_ratio == 2.5 and runs["fast-areal"].preset == fast
+    # one thing at a time: the stiffer rungs keep fast's bed and shaking, and re-settle its beds
+    for name, kn in (("kn-1.2e5", 1.2e5), ("strict", 4e6)):
+        p = runs[name].preset
+        assert p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
+    assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
+    assert runs["spec-bed"].preset.contact == fast.contact
+    assert runs["corner"].duration == 8.0 and runs["corner"].preset.bed.box_width == 0.30
+    d = ladder.design_set()
+    assert len(d) == 8 and set(Design.REFERENCE_NAMES) <= set(d)
+    params = np.array([x.to_action() for k, x in d.items() if k.startswith("lhs")])
+    # Latin hypercube: the four parametric designs fall in four different quarters of every axis
+    for col in params[:, :4].T:
+        assert len(set(np.floor((col + 1) * 2).clip(0, 3))) == 4
+
+
+def _table(losses: dict[str, list[float]], rung: str):
+    return {(rung, 1.0): {d: {s: {"loss": v} for s, v in enumerate(vals)} for d, vals in losses.items()}}
+
+
+def test_compare_known_orders():
+    rng = np.random.default_rng(0)
+    means = {"a": 1.0, "b": 2.0, "c": 3.0, "d": 4.0}
+    rich = {d: list(m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    same = {d: list(m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    rev = {d: list(5.0 - m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    table = {**_table(rich, "rich"), **_table(same, "same"), **_table(rev, "rev")}
+    c = lr.compare(table, "rich", "same", 1.0)
+    assert c["tau"] == pytest.approx(1.0) and c["n_significant"] == 6 and c["n_hold"] == 6
+    assert c["tau_lo"] <= 1.0 <= c["tau_hi"] + 1e-12
+    r = lr.compare(table, "rich", "rev", 1.0)
+    assert r["tau"] == pytest.approx(-1.0) and r["n_hold"] == 0 and r["n_significant"] == 6
+    # too few shared beds or designs: no comparison
+    assert lr.compare(_table({k: v[:2] for k, v in rich.items()}, "x") | table, "x", "rich", 1.0) is None
+    assert lr.compare(table, "rich", "missing", 1.0) is None
+
+
+def test_interval_is_the_student_t_interval():
+    x = [1.0, 2.0, 4.0, 7.0]
+    m, lo, hi = lr.interval(x)
+    ref = stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=stats.sem(x))
+    assert m == pytest.approx(3.5) and (lo, hi) == pytest.approx(ref)
+    assert np.isnan(lr.interval([1.0])[1])
+
+
+def test_rung_values_and_toppling_analysis(tmp_path):
+    t = np.linspace(0, 2, 101)
+    back = 30.0 * np.sin(np.pi * t / 2)  # up to 30 deg at t = 1, back to 0
+    fell = np.minimum(90.0 * t, 80.0)
+    row = {"eval_id": "r/G1/x/s0", "toppled": 0.0, "status": "ok", "duration": 2.0}
+    v = lr.rung_values(row, {"t": t, "h_mm": t, "theta_deg": back}, 1.0)
+    assert v["max_tilt"] == pytest.approx(30.0) and v["sink"] == pytest.approx(1.0)
+    assert v["loss"] == pytest.approx(30 / 10 + 1 / 10)
+    k = np.searchsorted(t, 80 / 90) + 1
+    top = {"eval_id": "r/G1/y/s0", "toppled": 1.0, "topple_time_s": float(t[k - 1]), "status": "ok",
+           "duration": 2.0, "max_tilt_deg": 80.0, "stop_tilt_deg": 80.0}
+    v = lr.rung_values(top, {"t": t[:k], "h_mm": t[:k], "theta_deg": fell[:k]}, 2.0)
+    assert v["toppled"] == 1.0 and v["abs_final_tilt"] == 90.0 and v["max_tilt"] == 90.0
+    (tmp_path / "series").mkdir()
+    rows = [row, top, {**top, "eval_id": "r/G1/z/s0", "max_tilt_deg": 40.0}]  # the last: stopped by a wall
+    np.savez(tmp_path / "series" / "r__G1__x__s0.npz", t=t, h_mm=t, theta_deg=back)
+    np.savez(tmp_path / "series" / "r__G1__y__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k])
+    np.savez(tmp_path / "series" / "r__G1__z__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k] / 2)
+    a = {r["angle"]: r for r in lr.toppling_analysis(rows, tmp_path / "series")}
+    assert a[30]["passed"] == 2 and a[30]["came_back"] == 1  # the wall-stopped run is left out
+    assert a[35]["passed"] == 1 and a[35]["came_back"] == 0
+    assert lr.toppling_angle(list(a.values()), min_passed=1) == 35.0
+    assert lr.toppling_angle(list(a.values()), min_passed=2) is None
+
+
+def test_cli_errors(tmp_path, capsys):
+    assert cli_main(["fidelity", "run", "--runs", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown runs" in capsys.readouterr().err
+    assert cli_main(["fidelity", "report", "--out", str(tmp_path / "empty")]) == 1
+    with pytest.raises(SystemExit):
+        cli_main(["fidelity", "run", "--gammas", "0,1"])
+    assert cli_main(["fidelity", "run", "--list"]) == 0
+    assert "fast-4s" in capsys.readouterr().out
