@@ -16,12 +16,22 @@ TINY = dem.get_preset("tiny")
 
 
 def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path):
-    table = {"long": ladder.Run("long", "time", TINY, 0.2, read_at=(0.1, 0.2)),
-             "short": ladder.Run("short", "time", TINY, 0.1)}
+    table = {
+        "long": ladder.Run("long", "time", TINY, 0.2, read_at=(0.1, 0.2)),
+        "short": ladder.Run("short", "time", TINY, 0.1),
+    }
     designs = {"no-ring": Design.no_ring(), "ring": Design.ring()}
     out = tmp_path / "lad"
-    kw = dict(gammas=(1.0,), seeds=[0], out=out, workers=0, cache_dir=bed_cache, progress=False,
-              designs=designs, run_table=table)
+    kw = dict(
+        gammas=(1.0,),
+        seeds=[0],
+        out=out,
+        workers=0,
+        cache_dir=bed_cache,
+        progress=False,
+        designs=designs,
+        run_table=table,
+    )
     c = ladder.run_ladder(["long", "short"], **kw)
     assert c == {"planned": 4, "skipped": 0, "ok": 4, "failed": 0}
     assert ladder.run_ladder(["long", "short"], **kw)["skipped"] == 4  # resumed: nothing re-run
@@ -29,8 +39,14 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     t = lr.rung_table(rows, series)
     for d in designs:
         at = t[("long@0.1s", 1.0)][d][0]
-        short = evaluate(designs[d], Scenario(name="s", gamma=1.0, duration=0.1), seed=0, preset=TINY,
-                         cache_dir=bed_cache, topple_deg=ladder.STOP_TILT_DEG).metrics
+        short = evaluate(
+            designs[d],
+            Scenario(name="s", gamma=1.0, duration=0.1),
+            seed=0,
+            preset=TINY,
+            cache_dir=bed_cache,
+            topple_deg=ladder.STOP_TILT_DEG,
+        ).metrics
         # the first 0.1 s of a 0.2 s run are bitwise the 0.1 s run
         assert at["sink"] == short["final_sink_mm"] and at["final_tilt"] == short["final_tilt_deg"]
         assert at["max_tilt"] == short["max_tilt_deg"]
@@ -52,14 +68,18 @@ def test_run_rejects_bad_read_times():
 
 def test_ladder_runs_and_designs_are_as_documented():
     runs = ladder.runs()
-    assert {"fast-4s", "fast-areal", "box-20", "kn-1.2e5", "fast-8s", "spec-bed", "strict", "corner"} <= set(runs)
+    assert {"fast-4s", "fast-areal", "box-20", "kn-1.2e5", "fast-8s", "spec-bed", "strict", "corner"} <= set(
+        runs
+    )
     fast = dem.get_preset("fast")
     assert runs["fast-4s"].preset == fast and runs["fast-4s"].read_at == (1.0, 2.0, 4.0)
     assert runs["fast-areal"].density_ratio == 2.5 and runs["fast-areal"].preset == fast
     # one thing at a time: the stiffer rungs keep fast's bed and shaking, and re-settle its beds
     for name, kn in (("kn-1.2e5", 1.2e5), ("strict", 4e6)):
         p = runs[name].preset
-        assert p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
+        assert (
+            p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
+        )
     assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
     assert runs["spec-bed"].preset.contact == fast.contact
     assert runs["corner"].duration == 8.0 and runs["corner"].preset.bed.box_width == 0.30
@@ -109,8 +129,15 @@ def test_rung_values_and_toppling_analysis(tmp_path):
     assert v["max_tilt"] == pytest.approx(30.0) and v["sink"] == pytest.approx(1.0)
     assert v["loss"] == pytest.approx(30 / 10 + 1 / 10)
     k = np.searchsorted(t, 80 / 90) + 1
-    top = {"eval_id": "r/G1/y/s0", "toppled": 1.0, "topple_time_s": float(t[k - 1]), "status": "ok",
-           "duration": 2.0, "max_tilt_deg": 80.0, "stop_tilt_deg": 80.0}
+    top = {
+        "eval_id": "r/G1/y/s0",
+        "toppled": 1.0,
+        "topple_time_s": float(t[k - 1]),
+        "status": "ok",
+        "duration": 2.0,
+        "max_tilt_deg": 80.0,
+        "stop_tilt_deg": 80.0,
+    }
     v = lr.rung_values(top, {"t": t[:k], "h_mm": t[:k], "theta_deg": fell[:k]}, 2.0)
     assert v["toppled"] == 1.0 and v["abs_final_tilt"] == 90.0 and v["max_tilt"] == 90.0
     (tmp_path / "series").mkdir()

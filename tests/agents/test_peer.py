@@ -52,8 +52,16 @@ def test_agreement_on_synthetic_rows():
     rows = []
     for eng, shift in (("dem", 0.0), ("lammps", 0.2)):
         for s in range(6):
-            rows.append({"engine": eng, "design_label": "x", "status": "ok", "final_sink_mm": 10 + shift + rng.normal(),
-                         "final_tilt_deg": (-1) ** s * (5 + rng.normal()), "max_tilt_deg": 20 + 30 * shift + 0.1 * rng.normal()})
+            rows.append(
+                {
+                    "engine": eng,
+                    "design_label": "x",
+                    "status": "ok",
+                    "final_sink_mm": 10 + shift + rng.normal(),
+                    "final_tilt_deg": (-1) ** s * (5 + rng.normal()),
+                    "max_tilt_deg": 20 + 30 * shift + 0.1 * rng.normal(),
+                }
+            )
     rows[-1]["max_tilt_deg"] += 1.0  # some scatter
     tab = {r["metric"]: r for r in peer.agreement(rows)}
     assert tab["final_sink_mm"]["within_scatter"] and tab["final_sink_mm"]["n_dem"] == 6

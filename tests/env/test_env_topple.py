@@ -56,18 +56,26 @@ def test_touches_side_wall_geometry(tiny_cache):
 
 def test_building_mass_is_the_literal_reading(tiny_cache, short):
     lit = evaluate(Design.ring(), short, seed=0, preset="tiny", cache_dir=tiny_cache).metrics
-    areal = evaluate(Design.ring(), Scenario(name="a", duration=0.05, density_ratio=AREAL_DENSITY_RATIO),
-                     seed=0, preset="tiny", cache_dir=tiny_cache).metrics
+    areal = evaluate(
+        Design.ring(),
+        Scenario(name="a", duration=0.05, density_ratio=AREAL_DENSITY_RATIO),
+        seed=0,
+        preset="tiny",
+        cache_dir=tiny_cache,
+    ).metrics
     area = Design.ring().build().area
     # SPEC section 4 literally: V_i = area x 1 mm, M = rho_m V_i
     assert lit["mass_kg"] == pytest.approx(lit["bed_effective_density"] * area * 1e-3, rel=1e-12)
     # the other reading: the bed's mass per unit area, rho_m x d_mean (d_mean = 2.5 mm here)
-    assert areal["mass_kg"] == pytest.approx(lit["bed_effective_density"] * area * 2 * TINY.bed.r_mean, rel=1e-12)
+    assert areal["mass_kg"] == pytest.approx(
+        lit["bed_effective_density"] * area * 2 * TINY.bed.r_mean, rel=1e-12
+    )
 
 
 def test_resettled_beds_share_the_base_grains(tmp_path):
-    stiff = dem.make_preset("tiny-x3", 3 * TINY.contact.kn, TINY.bed, TINY.shake, "test", "test",
-                            max_overlap_ratio=0.35)
+    stiff = dem.make_preset(
+        "tiny-x3", 3 * TINY.contact.kn, TINY.bed, TINY.shake, "test", "test", max_overlap_ratio=0.35
+    )
     stiff.extra[bed_cache.BED_FROM] = TINY
     assert bed_cache.bed_key(stiff) != bed_cache.bed_key(stiff.replace(extra={}))
     base = bed_cache.load_bed(TINY, 0, tmp_path)
@@ -78,9 +86,15 @@ def test_resettled_beds_share_the_base_grains(tmp_path):
     assert sim.kinetic_energy() < stiff.ke_threshold
     assert sim.contact.kn == stiff.contact.kn and sim.dt < base.dt
     assert bed_cache.is_cached(stiff, 0, tmp_path)
-    other = dem.make_preset("bad", TINY.contact.kn, TINY.bed.__class__(n_grains=200, box_width=0.1,
-                                                                       fill_height=0.05),
-                            TINY.shake, "t", "t", max_overlap_ratio=0.35)
+    other = dem.make_preset(
+        "bad",
+        TINY.contact.kn,
+        TINY.bed.__class__(n_grains=200, box_width=0.1, fill_height=0.05),
+        TINY.shake,
+        "t",
+        "t",
+        max_overlap_ratio=0.35,
+    )
     other.extra[bed_cache.BED_FROM] = TINY
     with pytest.raises(ValueError, match="bed_from"):
         bed_cache.load_bed(other, 0, tmp_path)
