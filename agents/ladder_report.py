@@ -65,6 +65,7 @@ def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) ->
     if row.get("toppled") and tt is not None and not math.isnan(tt) and tt <= t + 1e-9:
         sink = float(h[-1])
         return {
+            "wall": 1.0 if stopped_by_wall(row) else 0.0,
             "max_tilt": TOPPLED_DEG,
             "abs_final_tilt": TOPPLED_DEG,
             "final_tilt": math.nan,
@@ -83,6 +84,7 @@ def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) ->
         "final_tilt": th_k,
         "sink": h_k,
         "toppled": 0.0,
+        "wall": 0.0,
         "loss": loss(abs(th_k), h_k),
     }
 
@@ -141,6 +143,7 @@ def summarize(table) -> list[dict[str, Any]]:
                 "design": d,
                 "n": len(vals),
                 "toppled": int(sum(v["toppled"] for v in vals)),
+                "wall": int(sum(v["wall"] for v in vals)),
                 "seeds": sorted(by_seed),
             }
             for m in METRICS:
@@ -288,13 +291,13 @@ def summary_markdown(summary: list[dict[str, Any]]) -> str:
         lines += [
             f"#### Gamma = {g:g}",
             "",
-            "| rung | design | beds | toppled | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
+            "| rung | design | beds | toppled (by a wall) | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
             "final sink (mm) | loss |",
             "|---|---|---|---|---|---|---|---|",
         ]
         for r in (r for r in summary if r["gamma"] == g):
             lines.append(
-                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} | {_ci(r['max_tilt'])} | "
+                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} ({r['wall']}) | {_ci(r['max_tilt'])} | "
                 f"{_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |"
             )
         lines.append("")

@@ -13,7 +13,8 @@ import dem
 
 from . import bed_cache
 from .design import ActionSpace, Design
-from .evaluate import Result, resolve_preset, run_evaluation
+from .evaluate import TOPPLE_DEG, Result, resolve_preset, run_evaluation
+from .params_check import check_number
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
 from .spaces import CONTEXT_FEATURES, action_space, context_vector, observation_space
@@ -142,7 +143,8 @@ class FoundationDesignEnv(gym.Env):
                  n_ref: float = 1681.0, reward_mode: str = "scalar", sample_rate: float = 50.0,
                  cache_dir: str | None = None, render_mode: str | None = None,
                  rerun_target: str | None = None, progress: bool = False,
-                 on_unstable: str = "raise", unstable_reward: float = -10.0):
+                 on_unstable: str = "raise", unstable_reward: float = -10.0,
+                 topple_deg: float | None = TOPPLE_DEG):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
@@ -179,6 +181,9 @@ class FoundationDesignEnv(gym.Env):
         self.render_mode = render_mode
         self.rerun_target = rerun_target
         self.progress = progress
+        if topple_deg is not None:
+            check_number("topple_deg", topple_deg, 0.0, 90.0, lo_open=True)
+        self.topple_deg = topple_deg
         self.observation_space = observation_space()
         self.action_space = action_space(self.mapping)
         self._scenario: Scenario | None = None
@@ -230,7 +235,7 @@ class FoundationDesignEnv(gym.Env):
             result, sim = run_evaluation(design, self._scenario, self._bed_seed, self.preset,
                                          cache_dir=self.cache_dir, recorder=recorder,
                                          sample_rate=self.sample_rate, progress=self.progress,
-                                         reward=self.reward_config)
+                                         reward=self.reward_config, topple_deg=self.topple_deg)
         except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
             if self.on_unstable == "raise":
                 raise

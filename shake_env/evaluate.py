@@ -132,6 +132,9 @@ def resolve_preset(preset: str | dem.Preset) -> dem.Preset:
     return dem.get_preset(preset)
 
 
+TOPPLE_DEG: float | None = None
+"""Default toppling angle of :func:`evaluate` and the env, degrees (see docs/fidelity.md)."""
+
 AREAL_DENSITY_RATIO = 2.5
 """``density_ratio`` that gives the building the bed's mass per unit area (``d_mean / p`` for
 the study's grains, r in [1, 1.5] mm, and 1 mm lattice particles): the equal-mass-per-area
@@ -189,7 +192,7 @@ def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None,
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
              preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
              sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-             scenario_rng: np.random.Generator | None = None, topple_deg: float | None = None) -> Result:
+             scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG) -> Result:
     """Evaluate one foundation design under one shaking on one settled bed.
 
     Args:
@@ -233,7 +236,7 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
 def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
                    preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
                    sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-                   scenario_rng: np.random.Generator | None = None, topple_deg: float | None = None
+                   scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG
                    ) -> tuple[Result, dem.Simulation]:
     """:func:`evaluate`, also returning the final simulation (for rendering)."""
     wall0 = time.perf_counter()

@@ -56,8 +56,10 @@ class Scenario:
         duration: shaking time, s; None = the preset's ``shake.duration`` (for an
             accelerogram: the record's length).
         ramp_periods: sinusoid smooth start, periods; None = the preset's.
-        density_ratio: building bulk density / bed effective density (1 = isodense, the
-            study), in (0, 10].
+        density_ratio: building bulk density / bed effective density, in (0, 10]; the body's
+            volume is its area times its own 1 mm thickness (SPEC section 4 read literally,
+            :func:`shake_env.evaluate.body_mass`), so 1 is the study's building and 2.5
+            (:data:`shake_env.evaluate.AREAL_DENSITY_RATIO`) gives it the bed's mass per unit area.
         density_ratio_range: draw the density ratio uniformly in [lo, hi] instead.
         pga_g: target peak ground acceleration, in g (kanai-tajimi; accelerogram rescale
             when set), in (0, 5].
