@@ -50,7 +50,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             ids = [f"grid-L{levels}-{j:05d}" for j in idx]
         else:
             raise ValueError(f"baselines.run handles methods random and grid, not {config.method!r}")
-        cands = [Candidate(cid, design_from_action(a), a, config.method)
+        cands = [Candidate(cid, design_from_action(a, config.preset), a, config.method)
                  for cid, a in zip(ids, actions, strict=True)]
         study.record(study.evaluator.evaluate(cands))
         return study.finish()

@@ -39,8 +39,8 @@ def run(config: StudyConfig, client=None) -> StudyResult:
         while n < config.budget:
             X = es.ask()
             m = min(len(X), config.budget - n)
-            cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x), np.asarray(x, float),
-                               "cma") for i, x in enumerate(X[:m])]
+            cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x, config.preset),
+                               np.asarray(x, float), "cma") for i, x in enumerate(X[:m])]
             scores = study.evaluator.evaluate(cands)
             study.record(scores)
             losses = [s.loss for s in scores]

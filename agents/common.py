@@ -743,12 +743,15 @@ def action_dim() -> int:
     return int(np.asarray(Design.no_ring().to_action()).size)
 
 
-def design_from_action(action: Sequence[float]):
-    """``Design.from_action`` of the action clipped to [-1, 1] (optimisers may step outside)."""
-    from shake_env import Design
+def design_from_action(action: Sequence[float], preset: str | None = None):
+    """``Design.from_action`` of the action clipped to [-1, 1] (optimisers may step outside).
+
+    The action space is the env's default for ``preset`` (``ActionSpace.for_preset``).
+    """
+    from shake_env import ActionSpace, Design
 
     a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-    return Design.from_action(a.astype(np.float32))
+    return Design.from_action(a.astype(np.float32), ActionSpace.for_preset(preset))
 
 
 def reference_candidates() -> list[Candidate]:

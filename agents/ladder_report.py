@@ -297,8 +297,8 @@ def summary_markdown(summary: list[dict[str, Any]]) -> str:
         ]
         for r in (r for r in summary if r["gamma"] == g):
             lines.append(
-                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} ({r['wall']}) | {_ci(r['max_tilt'])} | "
-                f"{_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |"
+                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} ({r['wall']}) | "
+                f"{_ci(r['max_tilt'])} | {_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |"
             )
         lines.append("")
     return "\n".join(lines)

@@ -58,7 +58,8 @@ def run(config: StudyConfig, client=None) -> StudyResult:
 
         def candidate(trial: optuna.trial.FrozenTrial | optuna.Trial) -> Candidate:
             a = np.array([trial.params[f"a{i}"] for i in range(k)], dtype=float)
-            return Candidate(f"{config.method}-t{trial.number:04d}", design_from_action(a), a, config.method)
+            design = design_from_action(a, config.preset)
+            return Candidate(f"{config.method}-t{trial.number:04d}", design, a, config.method)
 
         def finished(t) -> bool:  # FAIL only ever comes from a failed simulation (see tell)
             return t.state in (TrialState.COMPLETE, TrialState.FAIL)

@@ -247,7 +247,8 @@ def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> Stud
                        progress=config.progress, plots=False, top=1)
     with Study(scfg, identity={"policy_action": [float(a) for a in action]}) as study:
         study.evaluate_references()
-        cand = Candidate(f"{config.algo}-policy", design_from_action(action), action, f"{config.algo}-policy")
+        design = design_from_action(action, config.preset)
+        cand = Candidate(f"{config.algo}-policy", design, action, f"{config.algo}-policy")
         study.record(study.evaluator.evaluate([cand]))
         return study.finish()
 

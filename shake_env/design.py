@@ -342,6 +342,21 @@ class Design:
         return (space or ActionSpace()).to_action(self)
 
 
+PRESET_ASPECT_RATIO: dict[str, tuple[float, float]] = {
+    "fast": (0.5, 2.0),
+    "strict": (0.5, 2.0),
+    "tiny": (0.5, 2.0),
+    "paper": (0.5, 2.0),
+}
+"""Default aspect-ratio range of the design action per preset (a preset's box must hold the
+falls of the buildings it offers; see docs/fidelity.md). Other presets get ``ASPECT_RATIO_RANGE``."""
+
+
+def default_aspect_ratio_range(preset: str | None) -> tuple[float, float]:
+    """The default aspect-ratio range of the design action for ``preset`` (a name, or None)."""
+    return PRESET_ASPECT_RATIO.get(preset, ASPECT_RATIO_RANGE) if preset else ASPECT_RATIO_RANGE
+
+
 @dataclass(frozen=True)
 class ActionSpace:
     """Affine map between actions in ``[-1, 1]^k`` and designs.
@@ -411,6 +426,12 @@ class ActionSpace:
                    n_legs=n_max, width_mm=self.width_mm, pitch_mm=self.pitch_mm)
         except ValueError as exc:
             raise ValueError(f"action ranges allow invalid designs: {exc}") from None
+
+    @classmethod
+    def for_preset(cls, preset: str | None, **changes) -> ActionSpace:
+        """The default action space of ``preset`` (:data:`PRESET_ASPECT_RATIO`), with ``changes``."""
+        changes.setdefault("aspect_ratio", default_aspect_ratio_range(preset))
+        return cls(**changes)
 
     @property
     def names(self) -> tuple[str, ...]:

@@ -12,7 +12,7 @@ import numpy as np
 import dem
 
 from . import bed_cache
-from .design import ActionSpace, Design
+from .design import ActionSpace, Design, default_aspect_ratio_range
 from .evaluate import TOPPLE_DEG, Result, resolve_preset, run_evaluation
 from .params_check import check_number
 from .reward import RewardConfig
@@ -134,7 +134,7 @@ class FoundationDesignEnv(gym.Env):
 
     def __init__(self, scenario: str | Scenario | Sequence[str | Scenario] = "study-gamma-1.0",
                  preset: str | dem.Preset = "fast", *, n_legs: int | None = None, width_mm: float = 40.0,
-                 aspect_ratio_range: tuple[float, float] = (0.5, 2.0),
+                 aspect_ratio_range: tuple[float, float] | None = None,
                  leg_height_range_mm: tuple[float, float] = (0.0, 10.0),
                  leg_width_range_mm: tuple[float, float] = (1.0, 5.0),
                  leg_inset_range_mm: tuple[float, float] = (0.0, 8.0),
@@ -169,6 +169,8 @@ class FoundationDesignEnv(gym.Env):
         self.bed_seeds = [int(s) for s in bed_seeds]
         if not self.bed_seeds or min(self.bed_seeds) < 0:
             raise ValueError(f"bed_seeds must be a non-empty list of integers >= 0, got {self.bed_seeds}")
+        if aspect_ratio_range is None:
+            aspect_ratio_range = default_aspect_ratio_range(self.preset.name)
         self.mapping = ActionSpace(aspect_ratio=tuple(aspect_ratio_range),
                                    leg_height_mm=tuple(leg_height_range_mm),
                                    leg_width_mm=tuple(leg_width_range_mm),

@@ -192,7 +192,8 @@ def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None,
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
              preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
              sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-             scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG) -> Result:
+             scenario_rng: np.random.Generator | None = None,
+             topple_deg: float | None = TOPPLE_DEG) -> Result:
     """Evaluate one foundation design under one shaking on one settled bed.
 
     Args:
