@@ -2,13 +2,16 @@
 
 Each sub-command module defines ``add_parser(subparsers) -> argparse.ArgumentParser`` and
 sets ``func=run`` on its parser, where ``run(args) -> int`` does the work. Modules are
-imported lazily so that ``shake-env --help`` stays fast.
+imported lazily so that ``shake-env --help`` stays fast. A ``ValueError`` (bad input: an unknown
+preset or scenario, a malformed accelerogram, an invalid design) ends the command with
+``shake-env: error: <message>`` and exit status 2; ``SHAKE_ENV_DEBUG=1`` shows the traceback.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import os
 import sys
 
 COMMANDS = {
@@ -46,7 +49,13 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
-    return int(args.func(args) or 0)
+    try:
+        return int(args.func(args) or 0)
+    except ValueError as exc:  # bad input (a preset, scenario, design, file): say so, no traceback
+        if os.environ.get("SHAKE_ENV_DEBUG"):
+            raise
+        print(f"shake-env: error: {exc}", file=sys.stderr)
+        return 2
 
 
 if __name__ == "__main__":

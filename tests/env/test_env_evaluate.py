@@ -120,3 +120,17 @@ def test_cli_evaluate_and_prepare_beds(tiny_cache, tmp_path, capsys):
     with pytest.raises(SystemExit):
         cli_main(["evaluate", "--help"])
     assert "mm" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("args, msg", [
+    (["--preset", "nope"], "unknown preset 'nope'"),
+    (["--scenario", "accelerogram:{nan}"], "non-finite value"),
+    (["--scenario", "accelerogram:{missing}"], "does not exist"),
+])
+def test_cli_bad_input_is_a_clear_error(tmp_path, capsys, args, msg):
+    nan = tmp_path / "nan.csv"
+    nan.write_text("0,0\n0.01,nan\n0.02,0.1\n")
+    args = [a.format(nan=nan, missing=tmp_path / "missing.csv") for a in args]
+    assert cli_main(["evaluate", "--design", "no-ring", "--preset", "tiny", *args]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("shake-env: error: ") and msg in err and "Traceback" not in err
