@@ -124,6 +124,9 @@ class StudyConfig:
     def __post_init__(self) -> None:
         self.bed_seeds = tuple(int(s) for s in self.bed_seeds)
         self.objectives = tuple(self.objectives)
+        import dem
+
+        dem.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
         if self.budget < 1:
             raise ValueError(f"budget must be >= 1 (designs to evaluate), got {self.budget}")
         if self.workers is not None and self.workers < 0:

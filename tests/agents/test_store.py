@@ -61,3 +61,17 @@ def test_folder_of_another_study_is_refused(tmp_path):
     check_study_folder(tmp_path, StudyConfig(method="cma", seed=1, budget=99).resume_dict())
     with pytest.raises(ValueError, match="seed"):
         check_study_folder(tmp_path, StudyConfig(method="cma", seed=2).resume_dict())
+
+
+def test_unknown_preset_is_refused_before_the_study(tmp_path, capsys):
+    import pytest
+
+    from agents import StudyConfig
+    from shake_env.cli import main as cli_main
+
+    with pytest.raises(ValueError, match="unknown preset 'nope'"):
+        StudyConfig(method="random", preset="nope")
+    out = tmp_path / "s"
+    assert cli_main(["optimize", "--method", "random", "--preset", "nope", "--budget", "1", "--out", str(out)]) == 2
+    assert "unknown preset 'nope'" in capsys.readouterr().err
+    assert not (out / "results.csv").exists()
