@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from .ladder import COMPARISONS, TIME_RUNGS, series_file
+from .stats import fmt_interval, interval
 
 TOPPLED_DEG = 90.0
 """Tilt a toppled building is scored with (as the env does)."""
@@ -112,20 +113,6 @@ def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict
             name = f"{row['run']}@{t:g}s"
             out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = rung_values(row, s, t)
     return out
-
-
-def interval(x) -> tuple[float, float, float]:
-    """Mean and 95 % Student-t interval ``(mean, lo, hi)`` of a sample (nan bounds for n < 2)."""
-    from scipy import stats
-
-    x = np.asarray([v for v in x if not math.isnan(v)], dtype=float)
-    if len(x) == 0:
-        return math.nan, math.nan, math.nan
-    m = float(x.mean())
-    if len(x) < 2:
-        return m, math.nan, math.nan
-    half = float(stats.t.ppf(0.975, len(x) - 1) * x.std(ddof=1) / math.sqrt(len(x)))
-    return m, m - half, m + half
 
 
 METRICS = ("max_tilt", "abs_final_tilt", "sink", "loss")
@@ -276,12 +263,7 @@ def toppling_angle(analysis: list[dict[str, Any]], min_passed: int = 5) -> float
 
 # ------------------------------------------------------------------------------ output
 def _ci(v: tuple[float, float, float], digits: int = 3) -> str:
-    m, lo, hi = v
-    if math.isnan(m):
-        return "–"
-    if math.isnan(lo):
-        return f"{m:.{digits}g}"
-    return f"{m:.{digits}g} [{lo:.{digits}g}, {hi:.{digits}g}]"
+    return fmt_interval(*v, digits=digits)
 
 
 def summary_markdown(summary: list[dict[str, Any]]) -> str:

@@ -18,10 +18,12 @@ from typing import Any
 import numpy as np
 
 from .common import Score, Study, StudyResult, pareto_front
+from .stats import fmt_interval, interval, paired_difference, verdict
 
 LABELS = {"final_tilt_deg": "|final tilt| (deg)", "max_tilt_deg": "max |tilt| (deg)",
           "final_sink_mm": "final sink (mm)"}
 REF_NAMES = {"ref-no_ring": "No-ring", "ref-ring": "Ring"}
+REF_KEYS = {"ref-no_ring": "no_ring", "ref-ring": "ring"}
 
 
 def _fmt(v: Any) -> str:
@@ -57,9 +59,38 @@ def design_columns(summaries: Sequence[dict[str, Any]]) -> list[str]:
     return varying or cols
 
 
+def bed_losses(score: Score) -> dict[int, float]:
+    """Loss (-reward) of each successful simulation of a candidate, by bed seed."""
+    return {int(r["seed"]): -float(r["reward"]) for r in score.rows
+            if r.get("status") == "ok" and r.get("reward") is not None}
+
+
+def add_intervals(summary: dict[str, Any], score: Score, refs: Sequence[Score]) -> dict[str, Any]:
+    """Put the loss's 95 % interval over beds, and the paired difference to each reference, in ``summary``.
+
+    Keys: ``loss_mean``, ``loss_lo``, ``loss_hi``; per reference (``no_ring``, ``ring``)
+    ``vs_<ref>``, ``vs_<ref>_lo``, ``vs_<ref>_hi`` (design minus reference, on the shared beds),
+    ``vs_<ref>_beds`` and ``vs_<ref>_verdict`` ("better", "worse", "not resolved", "n/a").
+    """
+    mine = bed_losses(score)
+    summary["loss_mean"], summary["loss_lo"], summary["loss_hi"] = interval(mine.values())
+    for ref in refs:
+        key = REF_KEYS.get(ref.candidate.candidate_id)
+        if key is None or ref.candidate.candidate_id == score.candidate.candidate_id:
+            continue
+        m, lo, hi, n = paired_difference(mine, bed_losses(ref))
+        summary.update({f"vs_{key}": m, f"vs_{key}_lo": lo, f"vs_{key}_hi": hi, f"vs_{key}_beds": n,
+                        f"vs_{key}_verdict": verdict(lo, hi)})
+    return summary
+
+
 def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]],
                   objectives: Sequence[str]) -> str:
-    """Best designs then the references, with design fields and mean +- std metrics."""
+    """Best designs then the references, with design fields, mean +- std metrics and intervals.
+
+    With more than one bed the loss carries its 95 % interval and each best design its paired
+    difference to No-ring and to Ring (``add_intervals``) with the verdict.
+    """
     rows = []
     for k, s in enumerate(best):
         rows.append({**s, "name": f"#{k + 1} {s['candidate_id']}"})
@@ -74,9 +105,20 @@ def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]]
         for r in rows:
             spread = f" ± {_fmt(r.get(f'{key}_std'))}" if (r.get("n_seeds") or 0) > 1 else ""
             r[f"{key}_pm"] = f"{_fmt(r.get(key))}{spread}"
+    extra_cols, extra_heads = [], []
+    if any("loss_mean" in r for r in rows):
+        for r in rows:
+            r["loss_ci"] = fmt_interval(r.get("loss_mean", math.nan), r.get("loss_lo", math.nan),
+                                        r.get("loss_hi", math.nan))
+            for key in REF_KEYS.values():
+                if f"vs_{key}" in r:
+                    r[f"vs_{key}_text"] = (fmt_interval(r[f"vs_{key}"], r[f"vs_{key}_lo"], r[f"vs_{key}_hi"])
+                                           + f" ({r[f'vs_{key}_verdict']})")
+        extra_cols = ["loss_ci", *[f"vs_{k}_text" for k in REF_KEYS.values()]]
+        extra_heads = ["loss [95 % CI]", *[f"loss - {REF_NAMES[i]} [95 % CI, paired]" for i in REF_KEYS]]
     dcols = design_columns(rows)
-    cols = ["name", *dcols, "reward", *[f"{k}_pm" for k in metric_cols], "n_seeds"]
-    heads = ["design", *[c.removeprefix("design_") for c in dcols], "reward",
+    cols = ["name", *dcols, "reward", *extra_cols, *[f"{k}_pm" for k in metric_cols], "n_seeds"]
+    heads = ["design", *[c.removeprefix("design_") for c in dcols], "reward", *extra_heads,
              *[k for k in metric_cols], "seeds"]
     return markdown_table(rows, cols, heads)
 
@@ -152,10 +194,10 @@ def finish_study(study: Study) -> StudyResult:
     objectives = c.objectives
     scores = study.scores
     ranked = sorted(scores, key=lambda s: (s.loss, s.candidate.candidate_id))
-    best = [s.summary(objectives) for s in ranked[: c.top]]
+    best = [add_intervals(s.summary(objectives), s, study.references) for s in ranked[: c.top]]
     front_idx = pareto_front([s.objective_values(objectives) for s in scores])
     pareto = sorted((scores[i].summary(objectives) for i in front_idx), key=lambda d: d[objectives[0]])
-    refs = [s.summary(objectives) for s in study.references]
+    refs = [add_intervals(s.summary(objectives), s, study.references) for s in study.references]
     title = f"{c.method} on {c.scenario}, preset {c.preset}, bed seeds {list(c.bed_seeds)}"
     table = results_table(best, refs, objectives)
     n_fail = sum(not s.ok for s in scores)

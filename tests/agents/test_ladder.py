@@ -9,6 +9,7 @@ from scipy import stats
 import dem
 from agents import ladder
 from agents import ladder_report as lr
+from agents.stats import interval
 from shake_env import Design, Scenario, evaluate
 from shake_env.cli import main as cli_main
 
@@ -114,10 +115,10 @@ def test_compare_known_orders():
 
 def test_interval_is_the_student_t_interval():
     x = [1.0, 2.0, 4.0, 7.0]
-    m, lo, hi = lr.interval(x)
+    m, lo, hi = interval(x)
     ref = stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=stats.sem(x))
     assert m == pytest.approx(3.5) and (lo, hi) == pytest.approx(ref)
-    assert np.isnan(lr.interval([1.0])[1])
+    assert np.isnan(interval([1.0])[1])
 
 
 def test_rung_values_and_toppling_analysis(tmp_path):

@@ -72,6 +72,7 @@ def test_unknown_preset_is_refused_before_the_study(tmp_path, capsys):
     with pytest.raises(ValueError, match="unknown preset 'nope'"):
         StudyConfig(method="random", preset="nope")
     out = tmp_path / "s"
-    assert cli_main(["optimize", "--method", "random", "--preset", "nope", "--budget", "1", "--out", str(out)]) == 2
+    args = ["optimize", "--method", "random", "--preset", "nope", "--budget", "1", "--out", str(out)]
+    assert cli_main(args) == 2
     assert "unknown preset 'nope'" in capsys.readouterr().err
     assert not (out / "results.csv").exists()
