@@ -16,7 +16,7 @@ results file (:class:`~agents.common.ResultsStore`) and the evaluation pool
 
 from .common import EvalPool, ResultsStore, StudyConfig, StudyResult
 
-METHODS = ("cma", "tpe", "nsga2", "random", "grid")
+METHODS = ("cma", "tpe", "gp", "nsga2", "random", "grid")
 
 
 def run_study(config: StudyConfig, client=None) -> StudyResult:
@@ -32,7 +32,7 @@ def run_study(config: StudyConfig, client=None) -> StudyResult:
     """
     if config.method == "cma":
         from .cmaes_search import run
-    elif config.method in ("tpe", "nsga2"):
+    elif config.method in ("tpe", "gp", "nsga2"):
         from .optuna_search import run
     elif config.method in ("random", "grid"):
         from .baselines import run

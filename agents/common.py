@@ -83,7 +83,7 @@ class StudyConfig:
     """One design study. Every field has a CLI flag of the same name in ``shake-env optimize``."""
 
     method: str = "cma"
-    """optimiser: cma, tpe, nsga2, random or grid"""
+    """optimiser: cma, tpe, gp, nsga2, random or grid"""
     preset: str = "fast"
     """DEM preset passed to ``shake_env.evaluate`` (a name in ``dem.PRESETS``: fast, tiny, strict, paper)"""
     scenario: str = "study-gamma-1.0"

@@ -4,6 +4,9 @@ The action box [-1, 1]^k is exposed to Optuna as k float parameters ``a0 .. a{k-
 
 - ``tpe``: ``TPESampler(seed, constant_liar=True)`` minimising -mean(reward); trials run
   asynchronously, one per free evaluation slot (the liar keeps parallel trials apart).
+- ``gp``: ``GPSampler(seed, deterministic_objective=False)``, Gaussian-process Bayesian
+  optimisation of the scalar loss with a fitted noise term (the loss is noisy from bed to bed);
+  random start for ``min(10, budget // 3)`` trials (at least 2). Needs torch and scipy.
 - ``nsga2``: ``NSGAIISampler(seed, population_size=popsize or 8)`` minimising the two
   ``objectives`` (default |final tilt| in degrees and final sink in mm). Its result's
   ``pareto`` lists the non-dominated designs.
@@ -38,8 +41,8 @@ def run(config: StudyConfig, client=None) -> StudyResult:
     from optuna.distributions import FloatDistribution
     from optuna.trial import TrialState
 
-    if config.method not in ("tpe", "nsga2"):
-        raise ValueError(f"optuna_search.run handles methods tpe and nsga2, not {config.method!r}")
+    if config.method not in ("tpe", "gp", "nsga2"):
+        raise ValueError(f"optuna_search.run handles methods tpe, gp and nsga2, not {config.method!r}")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     k = action_dim()
     dists = {f"a{i}": FloatDistribution(-1.0, 1.0) for i in range(k)}
@@ -49,6 +52,10 @@ def run(config: StudyConfig, client=None) -> StudyResult:
         if config.method == "tpe":
             sampler = optuna.samplers.TPESampler(seed=config.seed, constant_liar=True,
                                                  n_startup_trials=min(10, max(2, config.budget // 3)))
+            directions = ["minimize"]
+        elif config.method == "gp":  # noisy loss: the GP fits a noise term (deterministic_objective=False)
+            sampler = optuna.samplers.GPSampler(seed=config.seed, deterministic_objective=False,
+                                                n_startup_trials=min(10, max(2, config.budget // 3)))
             directions = ["minimize"]
         else:
             sampler = optuna.samplers.NSGAIISampler(seed=config.seed, population_size=config.popsize or 8)

@@ -51,7 +51,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
                     "of legs; the env's action box [-1, 1]^k) for the least tilt and sinking. "
                     "Loss = -mean reward over the bed seeds; nsga2 minimises |final tilt| (deg) "
                     "and final sink (mm). Rerun the same command to resume.")
-    p.add_argument("--method", required=True, choices=["cma", "tpe", "nsga2", "random", "grid"])
+    p.add_argument("--method", required=True, choices=["cma", "tpe", "gp", "nsga2", "random", "grid"])
     p.add_argument("--budget", type=int, default=24, help="designs to evaluate (default 24)")
     add_common(p)
     p.add_argument("--bed-seeds", type=seed_list, default=(0,),

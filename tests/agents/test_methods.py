@@ -125,3 +125,13 @@ def test_failed_row_names_its_failure(bed_cache, tmp_path):
     store = common.ResultsStore(tmp_path / "r.csv")
     store.append(row)
     assert common.ResultsStore(tmp_path / "r.csv").rows[0]["failure"] == "unstable-overlap"
+
+
+def test_gp_method_end_to_end(tiny):
+    import optuna
+
+    config = tiny("gp", budget=4)  # 2 random start-up trials, then 2 proposed by the Gaussian process
+    result = run_study(config)
+    _check_study(result, config)
+    ostudy = optuna.load_study(study_name="gp", storage=f"sqlite:///{result.out_dir / 'optuna.db'}")
+    assert len([t for t in ostudy.get_trials() if t.state.is_finished()]) == 4
