@@ -85,7 +85,7 @@ class StudyConfig:
     method: str = "cma"
     """optimiser: cma, tpe, gp, nsga2, random or grid"""
     preset: str = "fast"
-    """DEM preset passed to ``shake_env.evaluate`` (a name in ``dem.PRESETS``: fast, tiny, strict, paper)"""
+    """DEM preset passed to ``shake_env.evaluate`` (``shake_env.PRESETS``: fast, tiny, strict, paper)"""
     scenario: str = "study-gamma-1.0"
     """named scenario of ``shake_env.SCENARIOS``"""
     budget: int = 24
@@ -124,9 +124,9 @@ class StudyConfig:
     def __post_init__(self) -> None:
         self.bed_seeds = tuple(int(s) for s in self.bed_seeds)
         self.objectives = tuple(self.objectives)
-        import dem
+        import shake_env
 
-        dem.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
+        shake_env.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
         if self.budget < 1:
             raise ValueError(f"budget must be >= 1 (designs to evaluate), got {self.budget}")
         if self.workers is not None and self.workers < 0:
@@ -470,12 +470,11 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
 
     Returns:
         ``Result.to_dict()`` plus ``reward``, ``status``, ``eval_wall_s``, ``host``, ``pid``;
-        a simulation the engine refuses (``dem.DemError``: unstable, settling timeout; or a
+        a simulation the engine refuses (``shake_env.DemError``: unstable, settling timeout; or a
         ``ValueError`` for an invalid design) gives ``status="failed"`` and the error text;
         any other exception (a bug, a broken install) propagates and stops the study.
     """
     t0 = time.perf_counter()
-    import dem
     import shake_env
 
     task = dict(task)
@@ -496,10 +495,10 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
             from shake_env.plots import save_series
 
             save_series(res, series_dir)
-    except (dem.DemError, ValueError) as exc:  # the engine refused the run: the row says why
+    except (shake_env.DemError, ValueError) as exc:  # the engine refused the run: the row says why
         row = design_fields(design)
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
-                   failure=(f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable)
+                   failure=(f"unstable-{exc.reason}" if isinstance(exc, shake_env.SimulationUnstable)
                             else type(exc).__name__))
     for key in ("scenario", "seed", "preset"):
         row.setdefault(key, task[key])

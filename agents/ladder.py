@@ -293,10 +293,10 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
     The row has the metrics of :func:`shake_env.evaluate` plus the task's keys; the h(t) and
     theta(t) series go to ``<series_dir>/<eval_id with / as __>.npz``. A run the engine refuses
-    (``dem.DemError``) gives ``status = "failed"`` with the reason.
+    (``shake_env.DemError``) gives ``status = "failed"`` with the reason.
     """
-    import dem
     import shake_env
+    from dem import ENGINE_HASH
     from shake_env.scenarios import Scenario
 
     t0 = time.perf_counter()
@@ -325,14 +325,17 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
             folder = Path(task["series_dir"])
             folder.mkdir(parents=True, exist_ok=True)
             np.savez(folder / series_file(task["eval_id"]), t=res.t, h_mm=res.h_mm, theta_deg=res.theta_deg)
-    except dem.DemError as exc:
+    except shake_env.DemError as exc:
         row.update(
             status="failed",
             error=f"{type(exc).__name__}: {exc}"[:400],
             failure=(
-                f"unstable-{exc.reason}" if isinstance(exc, dem.SimulationUnstable) else type(exc).__name__
+                f"unstable-{exc.reason}"
+                if isinstance(exc, shake_env.SimulationUnstable)
+                else type(exc).__name__
             ),
         )
+    row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
 

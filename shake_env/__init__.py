@@ -15,8 +15,10 @@ from importlib import metadata as _metadata
 
 import gymnasium as _gym
 
+from dem import PRESETS, DemError, SettlingTimeout, SimulationUnstable, get_preset
+
 from .design import ActionSpace, Design
-from .evaluate import Recorder, Result, evaluate
+from .evaluate import AREAL_DENSITY_RATIO, TOPPLE_DEG, Recorder, Result, evaluate
 from .reward import RewardConfig
 from .scenarios import SCENARIOS, Scenario, get_scenario
 
@@ -31,5 +33,6 @@ for _id in (ENV_ID, "FoundationDesign-v0"):
     if _id not in _gym.registry:
         _gym.register(id=_id, entry_point="shake_env.env:FoundationDesignEnv")
 
-__all__ = ["ENV_ID", "SCENARIOS", "ActionSpace", "Design", "Recorder", "Result", "RewardConfig",
-           "Scenario", "__version__", "evaluate", "get_scenario"]
+__all__ = ["AREAL_DENSITY_RATIO", "ENV_ID", "PRESETS", "SCENARIOS", "TOPPLE_DEG", "ActionSpace",
+           "DemError", "Design", "Recorder", "Result", "RewardConfig", "Scenario", "SettlingTimeout",
+           "SimulationUnstable", "__version__", "evaluate", "get_preset", "get_scenario"]
