@@ -21,7 +21,8 @@ Input format (written by the agents/campaign code or by hand):
 
 Figures (:func:`make_figures`, ``shake-env plot RESULTS --out DIR``):
 
-- ``timeseries_<scenario>.png``: h(t) and theta(t), mean +- 1 sigma over seeds per design;
+- ``timeseries_<scenario>.png`` (and ``.svg``): h(t) and theta(t), mean +- 1 sigma over seeds per
+  design, with the reduced sinking model (SPEC section 7) fitted to each mean h(t), dashed;
 - ``sink_tilt_vs_gamma.png``: final sink and maximum tilt vs Gamma per design (mean +- 1 sigma);
 - ``snapshot_<series_id>.png``: initial and final grains over the pressure field.
 """
@@ -225,8 +226,26 @@ def mean_band(series: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray
     return t, y.mean(axis=0), y.std(axis=0)
 
 
+def _overlay_sink_model(ax, t: np.ndarray, h: np.ndarray, color) -> None:
+    """Dashed: the better-fitting inertia-free sinking model (SPEC section 7) fitted to mean h(t)."""
+    from .sinkmodel import fit_best
+
+    try:
+        f0, f1, p = fit_best(t, h)
+    except ValueError:  # too short, flat or never sinking: nothing to overlay
+        return
+    f = f0 if p == 0 else f1
+    ax.plot(t, f(t), "--", color=color, lw=1,
+            label=f"model p={p}: h_eq {f.h_eq:.3g} mm, b {f.b:.3g} mm/s (R² {f.r2:.2f})")
+
+
 def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[Path]:
-    """One figure per scenario: h(t) and theta(t), mean +- 1 sigma over seeds per design."""
+    """One figure per scenario: h(t) and theta(t), mean +- 1 sigma over seeds per design.
+
+    The h(t) panel overlays, dashed, the reduced sinking model (:mod:`shake_env.sinkmodel`, the
+    better of p = 0 and p = 1) fitted to each design's mean h(t). Each figure is written as PNG
+    and as SVG.
+    """
     plt = _pyplot()
     df = df.assign(_label=design_labels(df))
     written = []
@@ -245,6 +264,8 @@ def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[P
                 t, m, s = mean_band(series, key)
                 line, = ax.plot(t, m, label=f"{label} (n={len(series)})")
                 ax.fill_between(t, m - s, m + s, color=line.get_color(), alpha=0.25, lw=0)
+                if key == "h_mm":
+                    _overlay_sink_model(ax, t, m, line.get_color())
         axes[0].set_ylabel("sink h (mm)")
         axes[1].set_ylabel("tilt theta (deg)")
         axes[1].set_xlabel("time since shaking began (s)")
@@ -255,6 +276,7 @@ def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[P
         path = out / f"timeseries_{_safe(scenario)}.png"
         fig.tight_layout()
         fig.savefig(path, dpi=120)
+        fig.savefig(path.with_suffix(".svg"))  # vector copy for talks and papers
         plt.close(fig)
         written.append(path)
     return written

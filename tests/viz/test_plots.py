@@ -76,6 +76,8 @@ def test_cli_writes_pngs(result_dir):
     files = sorted(p.name for p in out.glob("*.png"))
     assert files == ["sink_tilt_vs_gamma.png", "timeseries_study-gamma-0.5.png",
                      "timeseries_study-gamma-1.0.png"]
+    svg = out / "timeseries_study-gamma-1.0.svg"
+    assert svg.read_text().lstrip().startswith("<?xml") and "model p=" in svg.read_text()
     for f in out.glob("*.png"):
         assert f.read_bytes()[:8] == PNG and f.stat().st_size > 5000
 
