@@ -3,18 +3,26 @@
 One file per method, each configured by one dataclass (CleanRL style):
 
 - :mod:`agents.cmaes_search`: CMA-ES (``cma``) on the action box [-1, 1]^k;
-- :mod:`agents.optuna_search`: Optuna TPE (scalar) and NSGA-II (tilt-vs-sink Pareto front);
+- :mod:`agents.optuna_search`: Optuna TPE and GP (scalar) and NSGA-II (tilt-vs-sink Pareto front);
 - :mod:`agents.baselines`: random search and a grid;
 - :mod:`agents.sb3_train`: Stable-Baselines3 PPO and SAC on ``FoundationDesign-v0``;
-- :mod:`agents.campaign`: the study's simulation set (Gamma x reference bodies x seeds).
+- :mod:`agents.campaign`: the study's simulation set (Gamma x reference bodies x seeds);
+- :mod:`agents.ladder`, :mod:`agents.ladder_report`: the fidelity ladder (``shake-env fidelity``);
+- :mod:`agents.peer`: one evaluation in dem and in LAMMPS (``shake-env fidelity peer``).
 
-The shared machinery lives in :mod:`agents.common`: the study configuration, the append-only
-results file (:class:`~agents.common.ResultsStore`) and the evaluation pool
-(:class:`~agents.common.EvalPool`: spawn processes, or any Dask cluster). Agents only use
+The shared machinery is one module per concept: the study configuration (:mod:`agents.config`),
+the append-only results file (:class:`~agents.store.ResultsStore`), the evaluation pool
+(:class:`~agents.pool.EvalPool`: spawn processes, or any Dask cluster), the worker task
+(:mod:`agents.worker`), candidates and scores (:mod:`agents.scoring`), the evaluator
+(:mod:`agents.evaluator`) and the study driver (:mod:`agents.study`); :mod:`agents.common`
+re-exports them and documents the results file. Agents only use
 ``shake_env.evaluate`` and ``gym.make``; they never touch the DEM kernels.
 """
 
-from .common import EvalPool, ResultsStore, StudyConfig, StudyResult
+from .config import StudyConfig
+from .pool import EvalPool
+from .scoring import StudyResult
+from .store import ResultsStore
 
 METHODS = ("cma", "tpe", "gp", "nsga2", "random", "grid")
 

@@ -16,7 +16,9 @@ import itertools
 
 import numpy as np
 
-from .common import Candidate, Study, StudyConfig, StudyResult, action_dim, design_from_action
+from .config import StudyConfig
+from .scoring import Candidate, StudyResult
+from .study import Study, action_dim, design_from_action
 
 
 def random_actions(budget: int, k: int, seed: int) -> np.ndarray:

@@ -23,8 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from .common import Candidate, Study, StudyConfig
+from .config import StudyConfig
 from .report import markdown_table
+from .scoring import Candidate
+from .study import Study
 
 STUDY_GAMMAS = (0.16, 0.25, 0.5, 1.0, 1.25, 1.5)
 BODIES = ("no_ring", "ring", "ring_ar1", "no_ring_tall")

@@ -18,7 +18,9 @@ import warnings
 
 import numpy as np
 
-from .common import Candidate, Study, StudyConfig, StudyResult, action_dim, design_from_action
+from .config import StudyConfig
+from .scoring import Candidate, StudyResult
+from .study import Study, action_dim, design_from_action
 
 
 def run(config: StudyConfig, client=None) -> StudyResult:

@@ -391,7 +391,8 @@ def run_ladder(
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
     once, so an interrupt loses only the evaluations in flight.
     """
-    from .common import EvalPool, ResultsStore
+    from .pool import EvalPool
+    from .store import ResultsStore
 
     out = Path(out)
     designs = design_set() if designs is None else designs

@@ -35,7 +35,7 @@ COMEBACK_DEG = 10.0
 
 def load(out: str | Path) -> tuple[list[dict[str, Any]], Path]:
     """The stored rows of a ladder folder and its series folder."""
-    from .common import ResultsStore
+    from .store import ResultsStore
 
     out = Path(out)
     return ResultsStore(out / "results.csv").rows, out / "series"

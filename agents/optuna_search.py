@@ -26,7 +26,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from .common import Candidate, Score, Study, StudyConfig, StudyResult, action_dim, design_from_action
+from .config import StudyConfig
+from .scoring import Candidate, Score, StudyResult
+from .study import Study, action_dim, design_from_action
 
 
 def _values(score: Score, config: StudyConfig) -> float | list[float]:

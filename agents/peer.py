@@ -236,7 +236,8 @@ def run_peer(
     """Run (or resume) both engines on every (design, seed); returns the stored rows."""
     import dem
 
-    from .common import EvalPool, ResultsStore
+    from .pool import EvalPool
+    from .store import ResultsStore
 
     preset = dem.get_preset(preset_name)
     out = Path(out)

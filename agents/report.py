@@ -13,12 +13,15 @@ import math
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from .common import Score, Study, StudyResult, pareto_front
+from .scoring import Score, StudyResult, pareto_front
 from .stats import fmt_interval, interval, paired_difference, verdict
+
+if TYPE_CHECKING:  # the study imports this module when it finishes; no import circle at run time
+    from .study import Study
 
 LABELS = {"final_tilt_deg": "|final tilt| (deg)", "max_tilt_deg": "max |tilt| (deg)",
           "final_sink_mm": "final sink (mm)"}

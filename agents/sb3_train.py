@@ -29,18 +29,12 @@ from typing import Any
 
 import numpy as np
 
-from .common import (
-    Candidate,
-    ResultsStore,
-    Study,
-    StudyConfig,
-    StudyResult,
-    _flatten,
-    check_study_folder,
-    design_from_action,
-    limit_threads,
-    package_version,
-)
+from .config import StudyConfig, check_study_folder, package_version
+from .pool import limit_threads
+from .scoring import Candidate, StudyResult
+from .store import ResultsStore
+from .study import Study, design_from_action
+from .worker import _flatten
 
 ALGOS = ("ppo", "sac")
 

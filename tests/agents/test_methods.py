@@ -68,7 +68,7 @@ def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
 
 
 def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeypatch, tmp_path):
-    import agents.common as common
+    import agents.evaluator as common  # the evaluator's module holds the task it submits
 
     full = run_study(tiny("cma", budget=4, popsize=2, out=str(tmp_path / "full")))
     # an interrupted study: the same folder with the last finished simulation lost
@@ -93,7 +93,7 @@ def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeyp
 def test_optuna_resume_reevaluates_interrupted_trial_and_extends(tiny, monkeypatch):
     import optuna
 
-    import agents.common as common
+    import agents.evaluator as common  # the evaluator's module holds the task it submits
 
     first = run_study(tiny("tpe", budget=2))
     storage = f"sqlite:///{(first.out_dir / 'optuna.db').resolve()}"

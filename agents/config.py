@@ -1,0 +1,129 @@
+"""Study configuration: :class:`StudyConfig`, the fields a resumed folder must match."""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+DEFAULT_OBJECTIVES = ("final_tilt_deg", "final_sink_mm")
+#: Config fields that must match when a study folder is resumed (budget may grow).
+RESUME_KEYS = ("method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
+               "grid_levels")
+
+
+def package_version() -> str:
+    """Version of the installed ``shake-env`` distribution ("unknown" when not installed)."""
+    try:
+        from importlib.metadata import version
+
+        return version("shake-env")
+    except Exception:  # pragma: no cover - only without an install
+        return "unknown"
+
+
+
+# --------------------------------------------------------------------------------------------
+# configuration
+# --------------------------------------------------------------------------------------------
+@dataclass
+class StudyConfig:
+    """One design study. Every field has a CLI flag of the same name in ``shake-env optimize``."""
+
+    method: str = "cma"
+    """optimiser: cma, tpe, gp, nsga2, random or grid"""
+    preset: str = "fast"
+    """DEM preset passed to ``shake_env.evaluate`` (``shake_env.PRESETS``: fast, tiny, strict, paper)"""
+    scenario: str = "study-gamma-1.0"
+    """named scenario of ``shake_env.SCENARIOS``"""
+    budget: int = 24
+    """number of designs to evaluate (each on every bed seed); references not counted"""
+    seed: int = 0
+    """seed of the optimiser (sampling, CMA-ES, Optuna samplers)"""
+    bed_seeds: tuple[int, ...] = (0,)
+    """settled beds each design is evaluated on; the loss is averaged over them"""
+    workers: int | None = None
+    """parallel evaluations: None = CPU count, 0 = in this process"""
+    scheduler: str | None = None
+    """Dask scheduler address (tcp://host:port); overrides workers"""
+    out: str | None = None
+    """study folder; default runs/<method>-<preset>-<scenario>-s<seed>"""
+    cache_dir: str | None = None
+    """settled-bed cache folder passed to ``shake_env.evaluate`` (None = its default)"""
+    popsize: int | None = None
+    """population of CMA-ES / NSGA-II (None = CMA-ES default 4 + 3 ln k, NSGA-II 8)"""
+    sigma0: float = 0.4
+    """initial CMA-ES step size in action units ([-1, 1] box)"""
+    grid_levels: int | None = None
+    """grid points per action dimension (None = the largest with levels^k <= budget, >= 2)"""
+    objectives: tuple[str, ...] = DEFAULT_OBJECTIVES
+    """two metrics minimised by nsga2 and shown in the Pareto plot (tilt metrics as |.|)"""
+    top: int = 5
+    """rows of best designs in the final table"""
+    references: bool = True
+    """evaluate No-ring and Ring under the same scenario and bed seeds"""
+    plots: bool = True
+    """write trace.png and pareto.png"""
+    rerun_best: bool = False
+    """re-run the best design once more with a rerun recorder into <out>/best.rrd"""
+    progress: bool = True
+    """tqdm progress bar with ETA"""
+
+    def __post_init__(self) -> None:
+        self.bed_seeds = tuple(int(s) for s in self.bed_seeds)
+        self.objectives = tuple(self.objectives)
+        import shake_env
+
+        shake_env.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
+        if self.budget < 1:
+            raise ValueError(f"budget must be >= 1 (designs to evaluate), got {self.budget}")
+        if self.workers is not None and self.workers < 0:
+            raise ValueError(f"workers must be >= 0 (0 = in-process) or None, got {self.workers}")
+        if not self.bed_seeds:
+            raise ValueError("bed_seeds must list at least one bed seed")
+        if len(set(self.bed_seeds)) != len(self.bed_seeds):
+            raise ValueError(f"bed_seeds must not repeat, got {self.bed_seeds}")
+        if len(self.objectives) != 2:
+            raise ValueError(f"objectives must name exactly 2 metrics, got {self.objectives}")
+        if self.popsize is not None and self.popsize < 2:
+            raise ValueError(f"popsize must be >= 2, got {self.popsize}")
+        if not 0.0 < self.sigma0 <= 2.0:
+            raise ValueError(f"sigma0 must be in (0, 2] (action units), got {self.sigma0}")
+        if self.grid_levels is not None and self.grid_levels < 2:
+            raise ValueError(f"grid_levels must be >= 2, got {self.grid_levels}")
+
+    @property
+    def out_dir(self) -> Path:
+        """The study folder."""
+        if self.out:
+            return Path(self.out)
+        return Path("runs") / f"{self.method}-{self.preset}-{self.scenario}-s{self.seed}"
+
+    def resume_dict(self) -> dict[str, Any]:
+        """The fields that define the study's sequence of proposals (checked on resume)."""
+        d = dataclasses.asdict(self)
+        return {k: (list(d[k]) if isinstance(d[k], tuple) else d[k]) for k in RESUME_KEYS}
+
+
+def check_study_folder(out: Path, identity: dict[str, Any]) -> None:
+    """Write ``study.json`` in a new folder, or check that an existing one describes the same study.
+
+    Raises:
+        ValueError: the folder holds another study (naming the first field that differs).
+    """
+    out.mkdir(parents=True, exist_ok=True)
+    path = out / "study.json"
+    if path.exists():
+        old = json.loads(path.read_text())
+        for key, value in identity.items():
+            if key in old and old[key] != value:
+                raise ValueError(
+                    f"{out} holds a study with {key}={old[key]!r}, not {value!r}; "
+                    "use another --out folder, or the same settings to resume it")
+        return
+    tmp = path.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(identity, indent=1, sort_keys=True))
+    os.replace(tmp, path)

@@ -1,0 +1,161 @@
+"""The evaluator: runs a candidate on every bed seed, skips finished work, stores rows at once."""
+
+from __future__ import annotations
+
+import datetime as _dt
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from .config import StudyConfig, package_version
+from .pool import EvalPool
+from .scoring import Candidate, Score
+from .store import ResultsStore
+from .worker import evaluate_task
+
+
+# --------------------------------------------------------------------------------------------
+# the evaluator: skips finished work, appends results at once, shows progress
+# --------------------------------------------------------------------------------------------
+class Evaluator:
+    """Evaluates candidates on the study's bed seeds through a pool, resuming from a store.
+
+    Candidates are started with :meth:`start` and collected with :meth:`poll` (asynchronous,
+    for TPE) or both at once with :meth:`evaluate` (synchronous batches, for CMA-ES and the
+    baselines). Rows already in the store are reused, never recomputed.
+    """
+
+    def __init__(self, config: StudyConfig, store: ResultsStore, pool: EvalPool | None,
+                 total: int | None = None, desc: str = "study"):
+        self.config, self.store, self._pool = config, store, pool
+        self._bar_initial = 0
+        self._pending: dict[str, list] = {}  # candidate_id -> futures still running
+        self._cands: dict[str, Candidate] = {}
+        self._bar = None
+        self._bar_total = total
+        self._desc = desc
+
+    @property
+    def pool(self) -> EvalPool:
+        """The pool, created on first need (a fully resumed study never starts workers)."""
+        if self._pool is None:
+            self._pool = EvalPool(self.config.workers, self.config.scheduler)
+        return self._pool
+
+    @property
+    def slots(self) -> int:
+        """How many simulations can run at once."""
+        return self.pool.slots
+
+    def _progress(self, n: int = 1) -> None:
+        if not self.config.progress:
+            return
+        if self._bar is None:  # opened when the first simulation is submitted, so ETA counts from there
+            from tqdm.auto import tqdm
+
+            self._bar = tqdm(total=self._bar_total, desc=self._desc, unit="sim", dynamic_ncols=True,
+                             initial=self._bar_initial, smoothing=0.1)
+        if n:
+            self._bar.update(n)
+
+    def eval_ids(self, cand: Candidate) -> list[str]:
+        """The ``eval_id`` of each of the candidate's simulations."""
+        return [f"{cand.candidate_id}/s{s}" for s in self.config.bed_seeds]
+
+    def _task(self, cand: Candidate, seed: int) -> dict[str, Any]:
+        c = self.config
+        task = {"design": cand.design, "scenario": c.scenario, "seed": int(seed), "preset": c.preset,
+                "cache_dir": c.cache_dir, "eval_id": f"{cand.candidate_id}/s{seed}",
+                "candidate_id": cand.candidate_id, "method": cand.method}
+        if cand.action is not None:
+            task.update({f"action_{i}": float(a) for i, a in enumerate(np.asarray(cand.action).ravel())})
+        task.update(cand.extra)
+        return task
+
+    def start(self, cands: Iterable[Candidate]) -> None:
+        """Submit every unfinished simulation of ``cands``."""
+        for cand in cands:
+            if cand.candidate_id in self._cands:
+                raise ValueError(f"candidate {cand.candidate_id!r} started twice")
+            self._cands[cand.candidate_id] = cand
+            futs = []
+            for seed, eid in zip(self.config.bed_seeds, self.eval_ids(cand), strict=True):
+                row = self.store.get(eid)
+                if row is None:
+                    self._progress(0)
+                    futs.append(self.pool.submit(evaluate_task, self._task(cand, seed)))
+                else:
+                    self._check_resumed(cand, row)
+            self._pending[cand.candidate_id] = futs
+
+    @staticmethod
+    def _check_resumed(cand: Candidate, row: dict[str, Any]) -> None:
+        """A stored row must belong to the same proposal (same action), else the file is foreign."""
+        if cand.action is None:
+            return
+        stored = [row.get(f"action_{i}") for i in range(np.asarray(cand.action).size)]
+        if any(v is None for v in stored) or not np.array_equal(np.asarray(stored, float),
+                                                               np.asarray(cand.action, float).ravel()):
+            raise ValueError(
+                f"results file row {row['eval_id']!r} holds action {stored}, but the study now proposes "
+                f"{np.asarray(cand.action).tolist()} for it: the folder belongs to another study "
+                "(different settings or code); use another --out folder")
+
+    def _store_row(self, row: dict[str, Any]) -> None:
+        row["finished_at"] = _dt.datetime.now(_dt.UTC).isoformat(timespec="seconds")
+        row["agents_version"] = package_version()
+        self.store.append(row)
+        self._progress()
+
+    def poll(self, block: bool = True) -> list[Score]:
+        """Store what has finished; return the candidates all of whose simulations are stored.
+
+        Args:
+            block: wait until at least one candidate is complete (when any is pending).
+        """
+        while True:
+            finished = [cid for cid, futs in self._pending.items() if not futs]
+            running = [f for futs in self._pending.values() for f in futs]
+            if finished or not running or not block:
+                for f in [f for f in running if f.done()]:
+                    self._collect(f)
+                finished = [cid for cid, futs in self._pending.items() if not futs]
+                return [self._score(cid) for cid in finished]
+            done, _ = self.pool.wait_any(running)
+            for f in done:
+                self._collect(f)
+
+    def _collect(self, fut) -> None:
+        row = fut.result()
+        self._store_row(row)
+        futs = self._pending[row["candidate_id"]]
+        futs[:] = [f for f in futs if f is not fut]
+
+    def _score(self, cid: str) -> Score:
+        del self._pending[cid]
+        cand = self._cands.pop(cid)
+        return Score(cand, [self.store.get(e) for e in self.eval_ids(cand)])
+
+    @property
+    def n_running(self) -> int:
+        """Candidates started and not yet returned by :meth:`poll`."""
+        return len(self._pending)
+
+    def evaluate(self, cands: Sequence[Candidate]) -> list[Score]:
+        """Evaluate ``cands`` (resuming), in their order."""
+        self.start(cands)
+        want = {c.candidate_id for c in cands}
+        got: dict[str, Score] = {}
+        while want - set(got):
+            for s in self.poll(block=True):
+                got[s.candidate.candidate_id] = s
+        return [got[c.candidate_id] for c in cands]
+
+    def close(self, cancel: bool = False) -> None:
+        """Close the progress bar and the pool."""
+        if self._bar is not None:
+            self._bar.close()
+            self._bar = None
+        if self._pool is not None:
+            self._pool.close(cancel=cancel)

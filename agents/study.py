@@ -1,0 +1,92 @@
+"""The study driver shared by every method: folder, results file, evaluator, references."""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+from .config import StudyConfig, check_study_folder
+from .evaluator import Evaluator
+from .pool import EvalPool
+from .scoring import Candidate, Score, StudyResult
+from .store import ResultsStore
+
+
+# --------------------------------------------------------------------------------------------
+# design space
+# --------------------------------------------------------------------------------------------
+def action_dim() -> int:
+    """Dimension k of the design action box [-1, 1]^k (from ``Design.to_action``)."""
+    from shake_env import Design
+
+    return int(np.asarray(Design.no_ring().to_action()).size)
+
+
+def design_from_action(action: Sequence[float], preset: str | None = None):
+    """``Design.from_action`` of the action clipped to [-1, 1] (optimisers may step outside).
+
+    The action space is the env's default for ``preset`` (``ActionSpace.for_preset``).
+    """
+    from shake_env import ActionSpace, Design
+
+    a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+    return Design.from_action(a.astype(np.float32), ActionSpace.for_preset(preset))
+
+
+def reference_candidates() -> list[Candidate]:
+    """The study's two reference foundations, No-ring and Ring."""
+    from shake_env import Design
+
+    return [Candidate("ref-no_ring", Design.no_ring(), method="reference"),
+            Candidate("ref-ring", Design.ring(), method="reference")]
+
+
+# --------------------------------------------------------------------------------------------
+# the study driver shared by every method
+# --------------------------------------------------------------------------------------------
+class Study:
+    """A study folder with its results file and evaluator; use as a context manager.
+
+    Args:
+        config: the study.
+        client: an optional ``dask.distributed.Client`` to evaluate on.
+        identity: extra fields that must match on resume (besides :data:`RESUME_KEYS`).
+    """
+
+    def __init__(self, config: StudyConfig, client=None, identity: dict[str, Any] | None = None):
+        self.config = config
+        self.out = config.out_dir
+        check_study_folder(self.out, {**config.resume_dict(), **(identity or {})})
+        self.store = ResultsStore(self.out / "results.csv")
+        n_ref = 2 if config.references else 0
+        total = (config.budget + n_ref) * len(config.bed_seeds)
+        pool = EvalPool(client=client) if client is not None else None
+        self.evaluator = Evaluator(config, self.store, pool, total=total, desc=config.method)
+        self.evaluator._bar_initial = min(len(self.store.rows), total)
+        self.scores: list[Score] = []
+        self.references: list[Score] = []
+
+    def __enter__(self) -> Study:
+        return self
+
+    def __exit__(self, exc_type, exc, tb) -> None:
+        self.evaluator.close(cancel=exc_type is not None)
+
+    def evaluate_references(self) -> list[Score]:
+        """Evaluate No-ring and Ring on the study's bed seeds (when ``config.references``)."""
+        if self.config.references:
+            self.references = self.evaluator.evaluate(reference_candidates())
+        return self.references
+
+    def record(self, scores: Iterable[Score]) -> None:
+        """Add finished search candidates, in proposal order."""
+        self.scores.extend(scores)
+
+    def finish(self) -> StudyResult:
+        """Table of best designs next to the references, plots, optional rerun recording."""
+        from .report import finish_study
+
+        self.evaluator.close()
+        return finish_study(self)

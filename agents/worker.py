@@ -1,0 +1,82 @@
+"""The worker side of a study: one simulation to one results row (:func:`evaluate_task`)."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import socket
+import time
+from typing import Any
+
+import numpy as np
+
+
+def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        if isinstance(v, dict):
+            out.update(_flatten(v, f"{prefix}{k}_"))
+        elif isinstance(v, np.ndarray) and v.size > 16:
+            continue  # time series are not part of the results file
+        elif isinstance(v, (list, tuple)) and len(v) > 16:
+            continue
+        else:
+            out[f"{prefix}{k}"] = v.item() if isinstance(v, np.generic) else v
+    return out
+
+
+def design_fields(design: Any) -> dict[str, Any]:
+    """``design_<field>`` entries of a Design dataclass (as in ``Result.to_dict()``)."""
+    if dataclasses.is_dataclass(design):
+        return {f"design_{k}": v for k, v in _flatten(dataclasses.asdict(design)).items()}
+    return {"design": repr(design)}
+
+
+def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
+    """Run one simulation (worker side) and return its results row.
+
+    Args:
+        task: ``design`` (a ``shake_env.Design``), ``scenario``, ``seed``, ``preset``,
+            ``cache_dir``, optionally ``series_dir`` (save h(t), theta(t) there with
+            ``shake_env.plots.save_series``), and bookkeeping keys copied into the row
+            (``eval_id``, ...).
+
+    Returns:
+        ``Result.to_dict()`` plus ``reward``, ``status``, ``eval_wall_s``, ``host``, ``pid``;
+        a simulation the engine refuses (``shake_env.DemError``: unstable, settling timeout; or a
+        ``ValueError`` for an invalid design) gives ``status="failed"`` and the error text;
+        any other exception (a bug, a broken install) propagates and stops the study.
+    """
+    t0 = time.perf_counter()
+    import shake_env
+
+    task = dict(task)
+    design = task.pop("design")
+    kw = {"cache_dir": task.pop("cache_dir", None)}
+    series_dir = task.pop("series_dir", None)
+    if task.pop("recorder", None) is not None:  # pragma: no cover - recorders stay in the driver
+        raise ValueError("recorders cannot be shipped to workers")
+    try:
+        res = shake_env.evaluate(design, task["scenario"], seed=task["seed"], preset=task["preset"], **kw)
+        row = _flatten(res.to_dict())
+        row["reward"] = float(res.reward)
+        for name, value in dict(getattr(res, "reward_terms", {}) or {}).items():
+            row.setdefault(f"reward_{name}", value)
+        row["status"] = "ok"
+        row["error"] = None
+        if series_dir is not None:  # h(t), theta(t) for shake_env.plots (series/<series_id>.npz)
+            from shake_env.plots import save_series
+
+            save_series(res, series_dir)
+    except (shake_env.DemError, ValueError) as exc:  # the engine refused the run: the row says why
+        row = design_fields(design)
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
+                   failure=(f"unstable-{exc.reason}" if isinstance(exc, shake_env.SimulationUnstable)
+                            else type(exc).__name__))
+    for key in ("scenario", "seed", "preset"):
+        row.setdefault(key, task[key])
+    row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})
+    row["eval_wall_s"] = time.perf_counter() - t0
+    row["host"] = socket.gethostname()
+    row["pid"] = os.getpid()
+    return row
