@@ -231,6 +231,18 @@ mass_velocity limit_damping`` (the same law as dem, used for physics and timing)
 classic wall does not drag grains tangentially, see the module docstring)."""
 
 
+def _contact_commands(contact: ContactParams, solver: SolverParams) -> tuple[float, str, str]:
+    """Gravity g (m/s^2), the ``pair_style`` arguments and the ``granular`` wall law of dem's contact."""
+    c = contact
+    if solver.gravity[0] != 0.0:
+        raise ValueError("the LAMMPS export supports vertical gravity only")
+    pair = " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu))) + " 1"
+    wall = (f"granular hooke {_f(c.kn)} {_f(c.gamma_n)} tangential linear_history {_f(c.kt)} "
+            f"{_f(c.gamma_t / c.gamma_n if c.gamma_n > 0 else 0.0)} {_f(c.mu_wall)} "
+            "damping mass_velocity limit_damping")
+    return -solver.gravity[1], pair, wall
+
+
 def input_script(data_file: str, contact: ContactParams, solver: SolverParams, run: LammpsRun,
                  walls: str = "granular", rigid_infile: str | None = None) -> str:
     """The LAMMPS input script for the shaken bed (see the module docstring for the mapping).
@@ -248,13 +260,7 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
     if walls not in WALL_MODELS:
         raise ValueError(f"walls = {walls!r}; allowed: {', '.join(WALL_MODELS)}")
     c = contact
-    if solver.gravity[0] != 0.0:
-        raise ValueError("the LAMMPS export supports vertical gravity only")
-    g = -solver.gravity[1]
-    pair = " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu))) + " 1"
-    wall = (f"granular hooke {_f(c.kn)} {_f(c.gamma_n)} tangential linear_history {_f(c.kt)} "
-            f"{_f(c.gamma_t / c.gamma_n if c.gamma_n > 0 else 0.0)} {_f(c.mu_wall)} "
-            "damping mass_velocity limit_damping")
+    g, pair, wall = _contact_commands(contact, solver)
     if walls == "classic":
         wall = ("hooke/history " + " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu_wall)))
                 + " 1 limit_damping")
@@ -346,14 +352,7 @@ def evaluation_script(data_file: str, rigid_infile: str, contact: ContactParams,
     printed every ``sample_every`` steps. Re-defining the wall fixes drops the grains' wall
     contact history once, when the bed is at rest (dem keeps it).
     """
-    c = contact
-    if solver.gravity[0] != 0.0:
-        raise ValueError("the LAMMPS export supports vertical gravity only")
-    g = -solver.gravity[1]
-    pair = " ".join(map(_f, (c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu))) + " 1"
-    wall = (f"granular hooke {_f(c.kn)} {_f(c.gamma_n)} tangential linear_history {_f(c.kt)} "
-            f"{_f(c.gamma_t / c.gamma_n if c.gamma_n > 0 else 0.0)} {_f(c.mu_wall)} "
-            "damping mass_velocity limit_damping")
+    g, pair, wall = _contact_commands(contact, solver)
     wiggle = f"wiggle x {_f(run.amplitude)} {_f(1.0 / run.frequency)}"
     a, b = run.track
     w = _f(run.box_width)
