@@ -56,7 +56,7 @@ class FoundationDesignEnv(gym.Env):
 
     | Num | Action         | Default range   | Unit |
     |-----|----------------|-----------------|------|
-    | 0   | aspect ratio   | 0.5 - 2.0       | overall height / width, feet included |
+    | 0   | aspect ratio   | per preset      | height / width, feet included (``PRESET_ASPECT_RATIO``) |
     | 1   | leg height     | 0 - 10          | mm (0 = flat "No-ring") |
     | 2   | leg width      | 1 - 5           | mm |
     | 3   | leg inset      | 0 - 8           | mm from the outer edge |
@@ -80,6 +80,18 @@ class FoundationDesignEnv(gym.Env):
     ``r = -(w_tilt |theta_final| / theta_ref + w_sink max(h_final, 0) / h_ref + w_material N / N_ref)``
     (degrees, mm, particles; defaults 1, 1, 0 and 10 deg, 10 mm, 1681). With
     ``reward_mode="vector"`` the reward is ``-[tilt, sink(, material)]`` as float32.
+
+    **Toppling is an outcome.** A building whose tilt passes ``topple_deg`` (default
+    :data:`shake_env.TOPPLE_DEG`, the angle past which no building came back on the fidelity
+    ladder, docs/fidelity.md) or that touches a side wall has toppled: the shaking stops there,
+    ``info["toppled"] = 1.0`` with ``info["topple_time_s"]``, and its tilt is scored as 90 degrees
+    (``|theta_final|`` above is then 90). ``topple_deg=None`` shakes every design to the end.
+
+    **What the reward measures.** On the default ``fast`` preset: the first second (5 periods)
+    of shaking of a building of the study's mass (SPEC section 4 read literally: bulk density
+    equal to the bed's effective density over the building's own 1 mm thickness) on a 12 cm
+    wide, ~5 cm deep bed, 1000x softer than the study. docs/fidelity.md says which of the
+    study's orderings of designs that keeps and which it does not.
 
     ## Starting State
 
@@ -109,7 +121,11 @@ class FoundationDesignEnv(gym.Env):
     - ``preset``: "fast" (default), "tiny", "strict", "paper" or a :class:`dem.Preset`.
     - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
     - ``width_mm``, ``aspect_ratio_range``, ``leg_height_range_mm``, ``leg_width_range_mm``,
-      ``leg_inset_range_mm``: the design ranges (checked so every action is valid).
+      ``leg_inset_range_mm``: the design ranges (checked so every action is valid);
+      ``aspect_ratio_range=None`` takes the preset's default
+      (:data:`shake_env.design.PRESET_ASPECT_RATIO`: the range its box holds without the side
+      walls deciding outcomes, measured on the fidelity ladder).
+    - ``topple_deg``: the toppling angle, degrees in (0, 90], or None (see Rewards).
     - ``bed_seeds``: an int n (pool ``0..n-1``) or a sequence of bed seeds.
     - ``w_tilt``, ``w_sink``, ``w_material``, ``theta_ref_deg``, ``h_ref_mm``, ``n_ref``: reward.
     - ``reward_mode``: "scalar" or "vector".
