@@ -98,3 +98,25 @@ def test_resettled_beds_share_the_base_grains(tmp_path):
     other.extra[bed_cache.BED_FROM] = TINY
     with pytest.raises(ValueError, match="bed_from"):
         bed_cache.load_bed(other, 0, tmp_path)
+
+
+def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
+    import inspect
+
+    import gymnasium as gym
+
+    import shake_env
+    from agents.study import design_from_action
+    from shake_env.design import PRESET_ASPECT_RATIO, ActionSpace
+
+    assert inspect.signature(evaluate).parameters["topple_deg"].default == shake_env.TOPPLE_DEG
+    env = gym.make("shake_env/FoundationDesign-v0", preset="fast").unwrapped
+    assert env.topple_deg == shake_env.TOPPLE_DEG
+    assert env.mapping.aspect_ratio == PRESET_ASPECT_RATIO["fast"] == ActionSpace.for_preset("fast").aspect_ratio
+    wide = gym.make("shake_env/FoundationDesign-v0", preset="fast", aspect_ratio_range=(0.5, 2.0)).unwrapped
+    assert wide.mapping.aspect_ratio == (0.5, 2.0)
+    top = np.ones(5)
+    assert design_from_action(top, "fast").aspect_ratio == pytest.approx(PRESET_ASPECT_RATIO["fast"][1])
+    assert ActionSpace.for_preset("a-custom-preset").aspect_ratio == (0.5, 2.0)
+    with pytest.raises(ValueError, match="topple_deg"):
+        gym.make("shake_env/FoundationDesign-v0", preset="tiny", topple_deg=120.0)
