@@ -112,7 +112,8 @@ def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
     assert inspect.signature(evaluate).parameters["topple_deg"].default == shake_env.TOPPLE_DEG
     env = gym.make("shake_env/FoundationDesign-v0", preset="fast").unwrapped
     assert env.topple_deg == shake_env.TOPPLE_DEG
-    assert env.mapping.aspect_ratio == PRESET_ASPECT_RATIO["fast"] == ActionSpace.for_preset("fast").aspect_ratio
+    fast_range = PRESET_ASPECT_RATIO["fast"]
+    assert env.mapping.aspect_ratio == fast_range == ActionSpace.for_preset("fast").aspect_ratio
     wide = gym.make("shake_env/FoundationDesign-v0", preset="fast", aspect_ratio_range=(0.5, 2.0)).unwrapped
     assert wide.mapping.aspect_ratio == (0.5, 2.0)
     top = np.ones(5)
