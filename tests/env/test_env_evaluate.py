@@ -81,14 +81,17 @@ def test_unstable_run_names_design_and_scenario(tmp_path, short):
 
 def test_building_falling_into_a_side_wall_is_named(tmp_path, short):
     """A tall (AR 2) flat building in a 6 cm box at Gamma = 1.5 topples into a side wall;
-    the soft springs let its impact overlap pass the guard. The error says so (reason
-    "body-wall") instead of reading as a numerical failure of the bed, and only then."""
+    the soft springs let its impact overlap pass the guard. Without a toppling angle the error
+    says so (reason "body-wall") instead of reading as a numerical failure of the bed, and only
+    then; with the default toppling angle it is an outcome: toppled, scored 90 degrees."""
     narrow = TINY.replace(name="tiny-narrow", **{"bed.box_width": 0.06, "bed.n_grains": 150,
                                                   "bed.fill_height": 0.1})
+    tall = Design(aspect_ratio=2.0, leg_height_mm=0.0)
     with pytest.raises(dem.SimulationUnstable, match="tilted into a side wall of the 60 mm box") as err:
-        evaluate(Design(aspect_ratio=2.0, leg_height_mm=0.0), "study-gamma-1.5", preset=narrow,
-                 cache_dir=tmp_path)
+        evaluate(tall, "study-gamma-1.5", preset=narrow, cache_dir=tmp_path, topple_deg=None)
     assert err.value.reason == "body-wall" and err.value.particle >= 150
+    r = evaluate(tall, "study-gamma-1.5", preset=narrow, cache_dir=tmp_path)
+    assert r.metrics["toppled"] == 1.0 and r.reward_terms["tilt"] == pytest.approx(9.0)
     with pytest.raises(dem.SimulationUnstable) as err:
         evaluate(Design.ring(), short, preset=BRITTLE, cache_dir=tmp_path)
     assert err.value.reason == "overlap"
