@@ -48,9 +48,14 @@ FAST = make_preset(
            "--events 0.04). 1% on every bed needs kn ~ 4e6 (the strict preset, 13x the wall "
            "time); final sink within the bed-to-bed scatter of strict's (15.5 vs 16.2 mm, "
            "scatter 1.3 mm, 4 beds); "
-           "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm (tall buildings, aspect "
-           "ratio >= 1.5, fall against its side walls); 5 periods instead of 40, so "
-           "h and theta are early-time values. The overlap guard is 35% of r_min",
+           "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
+           "h and theta are early-time values: on the fidelity ladder (docs/fidelity.md, Gamma = 1, "
+           "8 designs x 6 beds, the study's literal building mass) tilts keep growing after 1 s "
+           "(No-ring max |tilt| 16 deg at 1 s, 50 deg at 4 s), but the designs keep their order "
+           "(Kendall tau 1 s vs 4 s 0.86 [0.50, 0.93]; 23 of the 24 pairs significant at 4 s "
+           "ordered alike at 1 s); buildings up to aspect ratio 1.1 never touched a side wall in "
+           "4 s, AR 1.4-1.7 toppled by themselves (a wall stopped 1 of 6 runs each), so the env "
+           "offers AR <= 1.65 on this preset. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
 
 TINY = make_preset(
