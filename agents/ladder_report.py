@@ -405,7 +405,7 @@ def plot_ladder(summary: list[dict[str, Any]], folder: Path) -> list[Path]:
                     ms.append(m)
                     los.append(m - lo if not math.isnan(lo) else 0.0)
                     his.append(hi - m if not math.isnan(hi) else 0.0)
-            ax.errorbar(xs, ms, yerr=[los, his], fmt="o-", ms=4, capsize=2, color=f"C{k % 10}", label=d)
+            ax.errorbar(xs, ms, yerr=[los, his], fmt="o", ms=4, capsize=2, color=f"C{k % 10}", label=d)
         ax.set_xticks(range(len(rungs)), rungs, rotation=30, ha="right")
         ax.set(
             ylabel="loss = |tilt|/10 deg + sink/10 mm (toppled: 90 deg)",
