@@ -9,7 +9,8 @@ run, so the time axis costs one run, not four). Rungs change one thing at a time
 ========  ===================  ==========================================================
 axis      runs                 what changes
 ========  ===================  ==========================================================
-mass      ``fast-areal``       building mass per unit area equal to the bed's (2.5x heavier)
+mass      ``fast-areal``,      building mass per unit area equal to the bed's (2.5x heavier),
+          ``spec-bed-areal``   on ``fast``'s bed and on the SPEC bed
 time      ``fast-4s``,         shaking 1, 2, 4 s (``fast-4s``) and 8 s (``fast-8s``)
           ``fast-8s``
 box       ``box-20``,          20 cm box / ~6.5 cm bed (2200 grains); the SPEC bed, 30 cm /
@@ -208,6 +209,14 @@ def runs() -> dict[str, Run]:
         Run("fast-8s", "time", fast, 8.0, note="fast, literal mass, the study's 8 s"),
         Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn"),
         Run(
+            "spec-bed-areal",
+            "mass",
+            spec,
+            1.0,
+            AREAL_DENSITY_RATIO,
+            note="the SPEC bed with the building's mass per unit area equal to the bed's",
+        ),
+        Run(
             "strict",
             "stiffness",
             _stiffer("ladder-strict", 4e6, 0.10),
@@ -231,6 +240,7 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("box-20@1s", "fast-4s@1s"),
     ("spec-bed@1s", "fast-4s@1s"),
     ("spec-bed@1s", "box-20@1s"),
+    ("spec-bed@1s", "spec-bed-areal@1s"),
     ("kn-1.2e5@1s", "fast-4s@1s"),
     ("strict@1s", "fast-4s@1s"),
     ("corner@8s", "fast-8s@8s"),

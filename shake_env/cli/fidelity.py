@@ -14,6 +14,9 @@ from pathlib import Path
 
 from ._common import parse_seeds
 
+DEFAULT_RUNS = "fast-4s,fast-areal,box-20,spec-bed,spec-bed-areal,kn-1.2e5,fast-8s,strict,corner"
+"""The whole ladder, in the order that settles the open questions first (docs/fidelity.md)."""
+
 
 def _floats(text: str) -> list[float]:
     try:
@@ -39,9 +42,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r = sub.add_parser("run", help="run or resume the ladder's evaluations")
     r.add_argument(
         "--runs",
-        default="fast-4s,fast-areal,box-20,kn-1.2e5",
-        help="comma list of ladder runs, in queue order (default: "
-        "fast-4s,fast-areal,box-20,kn-1.2e5; all: see --list)",
+        default=DEFAULT_RUNS,
+        help=f"comma list of ladder runs, in queue order (default, most decisive first: {DEFAULT_RUNS}; "
+        "see --list)",
     )
     r.add_argument(
         "--gammas",
