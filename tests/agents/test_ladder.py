@@ -82,7 +82,8 @@ def test_ladder_runs_and_designs_are_as_documented():
             p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
         )
     assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
-    assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset and runs["spec-bed-areal"].density_ratio == 2.5
+    assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset
+    assert runs["spec-bed-areal"].density_ratio == 2.5
     from shake_env.cli.fidelity import DEFAULT_RUNS
 
     assert set(DEFAULT_RUNS.split(",")) == set(runs)  # the default queue is the whole ladder
