@@ -134,9 +134,9 @@ def resolve_preset(preset: str | dem.Preset) -> dem.Preset:
 
 TOPPLE_DEG: float | None = 80.0
 """Default toppling angle of :func:`evaluate` and the env, degrees. On the fidelity ladder
-(docs/fidelity.md: 48 runs of 4 s on ``fast`` at Gamma = 1) buildings came back from tilts of up
-to 74-76 degrees (to 48-64); 80 is the smallest angle with no comeback seen and 10 degrees short
-of lying on a side, so a stop there cuts off no run that could have recovered."""
+(docs/fidelity.md: 146 evaluations at Gamma = 1, up to 4 s) buildings came back by more than 10
+degrees from tilts of up to 76 degrees; 80 is the smallest angle from which none was seen to come
+back, 10 degrees short of lying on a side, so a stop there cuts off no run seen to recover."""
 
 AREAL_DENSITY_RATIO = 2.5
 """``density_ratio`` that gives the building the bed's mass per unit area (``d_mean / p`` for
