@@ -307,7 +307,10 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """
     import shake_env
     from dem import ENGINE_HASH
+    from shake_env.plots import write_series
     from shake_env.scenarios import Scenario
+
+    from .worker import failure_label
 
     t0 = time.perf_counter()
     task = dict(task)
@@ -332,19 +335,11 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         row.update({k: float(v) for k, v in res.metrics.items()})
         row["status"] = "ok"
         if task.get("series_dir"):
-            folder = Path(task["series_dir"])
-            folder.mkdir(parents=True, exist_ok=True)
-            np.savez(folder / series_file(task["eval_id"]), t=res.t, h_mm=res.h_mm, theta_deg=res.theta_deg)
+            write_series(
+                Path(task["series_dir"]) / series_file(task["eval_id"]), res.t, res.h_mm, res.theta_deg
+            )
     except shake_env.DemError as exc:
-        row.update(
-            status="failed",
-            error=f"{type(exc).__name__}: {exc}"[:400],
-            failure=(
-                f"unstable-{exc.reason}"
-                if isinstance(exc, shake_env.SimulationUnstable)
-                else type(exc).__name__
-            ),
-        )
+        row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:400], failure=failure_label(exc))
     row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
@@ -419,8 +414,7 @@ def run_ladder(
 
         bar = tqdm(total=n_total, initial=counts["skipped"], desc="fidelity ladder", unit="eval")
     with EvalPool(workers, scheduler) as pool:
-        futs = [pool.submit(run_task, t) for t in todo]
-        pending = list(futs)
+        pending = [pool.submit(run_task, t) for t in todo]
         while pending:
             done, pending = pool.wait_any(pending)
             for f in done:

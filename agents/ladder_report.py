@@ -22,13 +22,11 @@ from typing import Any
 
 import numpy as np
 
+from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
+
 from .ladder import COMPARISONS, TIME_RUNGS, series_file
 from .stats import fmt_interval, interval
 
-TOPPLED_DEG = 90.0
-"""Tilt a toppled building is scored with (as the env does)."""
-THETA_REF_DEG = 10.0
-H_REF_MM = 10.0
 COMEBACK_DEG = 10.0
 """A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
 
@@ -42,16 +40,20 @@ def load(out: str | Path) -> tuple[list[dict[str, Any]], Path]:
 
 
 def _series(series_dir: Path, eid: str) -> dict[str, np.ndarray] | None:
+    from shake_env.plots import load_series
+
     path = series_dir / series_file(eid)
-    if not path.exists():
-        return None
-    with np.load(path) as z:
-        return {k: z[k] for k in z.files}
+    return load_series(path) if path.exists() else None
 
 
 def loss(abs_tilt_deg: float, sink_mm: float) -> float:
-    """The env's default loss: ``|theta|/10 deg + max(h, 0)/10 mm`` (:class:`shake_env.RewardConfig`)."""
-    return abs_tilt_deg / THETA_REF_DEG + max(sink_mm, 0.0) / H_REF_MM
+    """The env's default loss, ``-reward`` of :class:`shake_env.RewardConfig` (|theta|/10 + max(h, 0)/10)."""
+    from shake_env import RewardConfig
+
+    rc = RewardConfig()
+    return -rc.scalar(
+        rc.terms({"final_tilt_deg": abs_tilt_deg, "final_sink_mm": sink_mm, "n_particles": 0.0})
+    )
 
 
 def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) -> dict[str, float]:
@@ -266,39 +268,73 @@ def _ci(v: tuple[float, float, float], digits: int = 3) -> str:
     return fmt_interval(*v, digits=digits)
 
 
+def _markdown(heads: list[str], rows: list[list[Any]]) -> str:
+    """A Markdown table (:func:`agents.report.markdown_table`) from rows of cells in ``heads`` order."""
+    from .report import markdown_table
+
+    return markdown_table([dict(zip(heads, v, strict=True)) for v in rows], heads)
+
+
 def summary_markdown(summary: list[dict[str, Any]]) -> str:
     """One table per Gamma: rung x design with intervals."""
+    heads = [
+        "rung",
+        "design",
+        "beds",
+        "toppled (by a wall)",
+        "max \\|tilt\\| (deg)",
+        "\\|final tilt\\| (deg)",
+        "final sink (mm)",
+        "loss",
+    ]
     lines = []
     for g in sorted({r["gamma"] for r in summary}):
-        lines += [
-            f"#### Gamma = {g:g}",
-            "",
-            "| rung | design | beds | toppled (by a wall) | max \\|tilt\\| (deg) | \\|final tilt\\| (deg) | "
-            "final sink (mm) | loss |",
-            "|---|---|---|---|---|---|---|---|",
+        rows = [
+            [
+                r["rung"],
+                r["design"],
+                r["n"],
+                f"{r['toppled']} ({r['wall']})",
+                _ci(r["max_tilt"]),
+                _ci(r["abs_final_tilt"]),
+                _ci(r["sink"]),
+                _ci(r["loss"]),
+            ]
+            for r in summary
+            if r["gamma"] == g
         ]
-        for r in (r for r in summary if r["gamma"] == g):
-            lines.append(
-                f"| {r['rung']} | {r['design']} | {r['n']} | {r['toppled']} ({r['wall']}) | "
-                f"{_ci(r['max_tilt'])} | {_ci(r['abs_final_tilt'])} | {_ci(r['sink'])} | {_ci(r['loss'])} |"
-            )
-        lines.append("")
+        lines += [f"#### Gamma = {g:g}", "", _markdown(heads, rows), ""]
     return "\n".join(lines)
 
 
 def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
     """Kendall tau and the significant orderings of each comparison."""
-    lines = [
-        "| Gamma | richer rung | cheaper rung | designs | shared beds | Kendall tau [95 % bootstrap] | "
-        "significant pairs (richer) | same order on cheaper | also significant there |",
-        "|---|---|---|---|---|---|---|---|---|",
+    heads = [
+        "Gamma",
+        "richer rung",
+        "cheaper rung",
+        "designs",
+        "shared beds",
+        "Kendall tau [95 % bootstrap]",
+        "significant pairs (richer)",
+        "same order on cheaper",
+        "also significant there",
     ]
-    for c in comps:
-        lines.append(
-            f"| {c['gamma']:g} | {c['rich']} | {c['cheap']} | {len(c['designs'])} | {len(c['seeds'])} | "
-            f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}] | {c['n_significant']} | "
-            f"{c['n_hold']} | {c['n_significant_both']} |"
-        )
+    rows = [
+        [
+            f"{c['gamma']:g}",
+            c["rich"],
+            c["cheap"],
+            len(c["designs"]),
+            len(c["seeds"]),
+            f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}]",
+            c["n_significant"],
+            c["n_hold"],
+            c["n_significant_both"],
+        ]
+        for c in comps
+    ]
+    lines = [_markdown(heads, rows)]
     broken = [(c, p) for c in comps for p in c["pairs"] if not p["holds"]]
     if broken:
         lines += ["", "Significant orderings of the richer rung that the cheaper rung reverses:", ""]
@@ -312,29 +348,30 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
 
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
     """What ran: per run and Gamma, finished / failed / planned evaluations."""
-    n_designs = len(manifest.get("designs", {})) or 1
-    n_seeds = len(manifest.get("seeds", [])) or 1
+    n_planned = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
     cnt: dict = defaultdict(lambda: [0, 0])
-    for r in rows:
-        cnt[(r["run"], float(r["gamma"]))][0 if r.get("status") == "ok" else 1] += 1
-    lines = [
-        "| run | Gamma | finished | failed | planned (designs x beds) | wall s per evaluation |",
-        "|---|---|---|---|---|---|",
-    ]
     walls: dict = defaultdict(list)
     for r in rows:
+        key = (r["run"], float(r["gamma"]))
+        cnt[key][0 if r.get("status") == "ok" else 1] += 1
         if r.get("eval_wall_s") is not None:
-            walls[(r["run"], float(r["gamma"]))].append(r["eval_wall_s"])
+            walls[key].append(r["eval_wall_s"])
+    table = []
     for run in manifest.get("runs", {}):
         for g in manifest.get("gammas", []):
             ok, bad = cnt.get((run, float(g)), [0, 0])
             w = walls.get((run, float(g)))
-            lines.append(
-                f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | {np.median(w):.0f} (median) |"
-                if w
-                else f"| {run} | {g:g} | {ok} | {bad} | {n_designs * n_seeds} | – |"
-            )
-    return "\n".join(lines)
+            table.append([run, f"{g:g}", ok, bad, n_planned, f"{np.median(w):.0f} (median)" if w else "–"])
+    heads = ["run", "Gamma", "finished", "failed", "planned (designs x beds)", "wall s per evaluation"]
+    return _markdown(heads, table)
+
+
+def _save(plt, fig, path: Path) -> Path:
+    """Lay out, write (PNG, 110 dpi) and close a figure."""
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+    return path
 
 
 def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
@@ -376,11 +413,7 @@ def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
         axes[1].legend(fontsize=7, ncol=2)
         for ax in axes:
             ax.grid(alpha=0.3)
-        fig.tight_layout()
-        path = folder / f"bands_{run}_G{g:g}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(plt, fig, folder / f"bands_{run}_G{g:g}.png"))
     return paths
 
 
@@ -413,11 +446,7 @@ def plot_ladder(summary: list[dict[str, Any]], folder: Path) -> list[Path]:
         )
         ax.grid(alpha=0.3)
         ax.legend(fontsize=7, ncol=2)
-        fig.tight_layout()
-        path = folder / f"ladder_G{g:g}.png"
-        fig.savefig(path, dpi=110)
-        plt.close(fig)
-        paths.append(path)
+        paths.append(_save(plt, fig, folder / f"ladder_G{g:g}.png"))
     return paths
 
 

@@ -207,14 +207,12 @@ def peer_task(task: dict[str, Any]) -> dict[str, Any]:
     fn = run_dem if task["engine"] == "dem" else run_lammps
     out = fn(design, task["seed"], preset, task["gamma"], task["duration"], task.get("cache_dir"))
     if task.get("series_dir"):
-        folder = Path(task["series_dir"])
-        folder.mkdir(parents=True, exist_ok=True)
-        np.savez(
-            folder / (task["eval_id"].replace("/", "__") + ".npz"),
-            t=out["t"],
-            h_mm=out["h"] * 1e3,
-            theta_deg=np.degrees(out["theta"]),
-        )
+        from shake_env.plots import write_series
+
+        from .ladder import series_file
+
+        path = Path(task["series_dir"]) / series_file(task["eval_id"])
+        write_series(path, out["t"], out["h"] * 1e3, np.degrees(out["theta"]))
     row = {k: v for k, v in task.items() if k not in ("design", "preset", "cache_dir", "series_dir")}
     row.update({k: v for k, v in out.items() if not isinstance(v, np.ndarray)})
     row["preset"] = preset.name
@@ -323,15 +321,29 @@ def agreement(rows: list[dict[str, Any]]) -> list[dict[str, Any]]:
 
 def agreement_markdown(table: list[dict[str, Any]]) -> str:
     """The agreement table as Markdown."""
-    lines = [
-        "| design | metric | beds (dem / LAMMPS) | dem mean ± std | LAMMPS mean ± std | LAMMPS − dem | "
-        "Welch p | within bed-to-bed scatter |",
-        "|---|---|---|---|---|---|---|---|",
+    from .report import markdown_table
+
+    rows = [
+        [
+            r["design"],
+            r["metric"],
+            f"{r['n_dem']} / {r['n_lammps']}",
+            f"{r['dem_mean']:.2f} ± {r['dem_std']:.2f}",
+            f"{r['lammps_mean']:.2f} ± {r['lammps_std']:.2f}",
+            f"{r['diff']:+.2f}",
+            f"{r['p_welch']:.2f}",
+            "yes" if r["within_scatter"] else "**no**",
+        ]
+        for r in table
     ]
-    for r in table:
-        lines.append(
-            f"| {r['design']} | {r['metric']} | {r['n_dem']} / {r['n_lammps']} | "
-            f"{r['dem_mean']:.2f} ± {r['dem_std']:.2f} | {r['lammps_mean']:.2f} ± {r['lammps_std']:.2f} | "
-            f"{r['diff']:+.2f} | {r['p_welch']:.2f} | {'yes' if r['within_scatter'] else '**no**'} |"
-        )
-    return "\n".join(lines)
+    heads = [
+        "design",
+        "metric",
+        "beds (dem / LAMMPS)",
+        "dem mean ± std",
+        "LAMMPS mean ± std",
+        "LAMMPS − dem",
+        "Welch p",
+        "within bed-to-bed scatter",
+    ]
+    return markdown_table([dict(zip(heads, v, strict=True)) for v in rows], heads)

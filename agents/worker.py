@@ -32,6 +32,15 @@ def design_fields(design: Any) -> dict[str, Any]:
     return {"design": repr(design)}
 
 
+def failure_label(exc: Exception) -> str:
+    """The results file's ``failure`` label: ``unstable-<reason>`` or the exception's type name."""
+    import shake_env
+
+    if isinstance(exc, shake_env.SimulationUnstable):
+        return f"unstable-{exc.reason}"
+    return type(exc).__name__
+
+
 def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one simulation (worker side) and return its results row.
 
@@ -71,8 +80,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     except (shake_env.DemError, ValueError) as exc:  # the engine refused the run: the row says why
         row = design_fields(design)
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
-                   failure=(f"unstable-{exc.reason}" if isinstance(exc, shake_env.SimulationUnstable)
-                            else type(exc).__name__))
+                   failure=failure_label(exc))
     for key in ("scenario", "seed", "preset"):
         row.setdefault(key, task[key])
     row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})

@@ -76,13 +76,17 @@ def save_series(result: Any, folder: str | Path) -> Path:
     Returns:
         The file written.
     """
-    row = result.to_dict()
-    folder = Path(folder)
-    folder.mkdir(parents=True, exist_ok=True)
-    path = folder / f"{series_id(row)}.npz"
-    arrays = {k: np.asarray(getattr(result, k), dtype=float) for k in SERIES_KEYS}
+    return write_series(Path(folder) / f"{series_id(result.to_dict())}.npz",
+                        *(getattr(result, k) for k in SERIES_KEYS))
+
+
+def write_series(path: str | Path, t, h_mm, theta_deg) -> Path:
+    """Write t (s), h (mm) and theta (deg) to the ``.npz`` file ``path`` (folder created)."""
+    path = Path(path)
+    arrays = {k: np.asarray(v, dtype=float) for k, v in zip(SERIES_KEYS, (t, h_mm, theta_deg), strict=True)}
     if not len(arrays["t"]) == len(arrays["h_mm"]) == len(arrays["theta_deg"]):
         raise ValueError("t, h_mm and theta_deg must have the same length")
+    path.parent.mkdir(parents=True, exist_ok=True)
     np.savez(path, **arrays)
     return path
 
@@ -397,5 +401,5 @@ def make_figures(results: str | Path, out: str | Path, series_dir: str | Path | 
 
 __all__ = ["SERIES_KEYS", "design_labels", "gamma_of", "load_results", "load_series", "make_figures",
            "mean_band", "plot_snapshots", "plot_time_series", "plot_vs_gamma", "save_series",
-           "save_state", "series_id"]
+           "save_state", "series_id", "write_series"]
 

@@ -127,6 +127,7 @@ def run(args: argparse.Namespace) -> int:
         scheduler=args.scheduler,
         cache_dir=args.cache_dir,
         progress=not args.no_progress,
+        run_table=table,
     )
     print(
         f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "
