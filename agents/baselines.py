@@ -54,5 +54,5 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             raise ValueError(f"baselines.run handles methods random and grid, not {config.method!r}")
         cands = [Candidate(cid, design_from_action(a, config.preset), a, config.method)
                  for cid, a in zip(ids, actions, strict=True)]
-        study.record(study.evaluator.evaluate(cands))
+        study.record(study.evaluate(cands))
         return study.finish()

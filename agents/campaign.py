@@ -45,6 +45,8 @@ class CampaignConfig:
     """named Design constructors"""
     seeds: tuple[int, ...] = tuple(range(6))
     """bed seeds (repetitions)"""
+    duration: float | None = None
+    """shaking time, s (None = the preset's ``shake.duration``; scenario study-gamma-<Gamma>-<T>s)"""
     workers: int | None = None
     """parallel simulations (None = CPU count, 0 = in-process)"""
     scheduler: str | None = None
@@ -69,6 +71,10 @@ class CampaignConfig:
             raise ValueError("gammas, bodies and seeds must each list at least one value")
         if any(not 0.0 < g <= 10.0 for g in self.gammas):
             raise ValueError(f"every Gamma must be in (0, 10], got {self.gammas}")
+        if self.duration is not None:
+            self.duration = float(self.duration)
+            if not 0.0 < self.duration <= 60.0:
+                raise ValueError(f"duration must be in (0, 60] s, got {self.duration}")
 
     @property
     def out_dir(self) -> Path:
@@ -104,10 +110,12 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
                        cache_dir=config.cache_dir, references=False, progress=config.progress)
     out = config.out_dir
     cands = []
+    suffix = "" if config.duration is None else f"-{config.duration:g}s"
     for g in config.gammas:
         for body in config.bodies:
-            scen = f"study-gamma-{_gamma_text(g)}"
-            cands.append(Candidate(f"{body}-G{_gamma_text(g)}", getattr(Design, body)(), None, "campaign",
+            scen = f"study-gamma-{_gamma_text(g)}{suffix}"
+            cid = f"{body}-G{_gamma_text(g)}{suffix}"
+            cands.append(Candidate(cid, getattr(Design, body)(), None, "campaign",
                                    extra={"scenario": scen, "design_label": LABELS[body], "gamma": g,
                                           "series_dir": str(out / "series")}))
     with Study(scfg, client) as study:
@@ -116,9 +124,11 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
     table = markdown_table(rows, ["body", "gamma", "sink", "tilt", "n"],
                            ["body", "Gamma", "final sink (mm), mean ± σ", "max abs tilt (deg), mean ± σ",
                             "seeds ok"])
+    shaken = "the preset's shaking time" if config.duration is None else f"shaken {config.duration:g} s"
     n_fail = sum(r.get("status") != "ok" for s in scores for r in s.rows)
     (out / "summary.md").write_text(
-        f"# Campaign on preset {config.preset}\n\n{len(config.gammas)} Gamma x {len(config.bodies)} bodies x "
+        f"# Campaign on preset {config.preset}, {shaken}\n\n"
+        f"{len(config.gammas)} Gamma x {len(config.bodies)} bodies x "
         f"{len(config.seeds)} bed seeds = {sum(len(s.rows) for s in scores)} simulations "
         f"({n_fail} failed); σ = population standard deviation over seeds.\n\n{table}\n")
     figures: list[Path] = []

@@ -43,7 +43,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             m = min(len(X), config.budget - n)
             cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x, config.preset),
                                np.asarray(x, float), "cma") for i, x in enumerate(X[:m])]
-            scores = study.evaluator.evaluate(cands)
+            scores = study.evaluate(cands)
             study.record(scores)
             losses = [s.loss for s in scores]
             finite = [v for v in losses if math.isfinite(v)]

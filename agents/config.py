@@ -10,9 +10,11 @@ from pathlib import Path
 from typing import Any
 
 DEFAULT_OBJECTIVES = ("final_tilt_deg", "final_sink_mm")
+DEFAULT_BED_SEEDS = (0, 1, 2, 3)
+"""Beds per design by default: 4 (the bed-to-bed noise of the loss, README "How many beds")."""
 #: Config fields that must match when a study folder is resumed (budget may grow).
 RESUME_KEYS = ("method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
-               "grid_levels")
+               "grid_levels", "racing", "racing_min_beds")
 
 
 def package_version() -> str:
@@ -43,8 +45,14 @@ class StudyConfig:
     """number of designs to evaluate (each on every bed seed); references not counted"""
     seed: int = 0
     """seed of the optimiser (sampling, CMA-ES, Optuna samplers)"""
-    bed_seeds: tuple[int, ...] = (0,)
-    """settled beds each design is evaluated on; the loss is averaged over them"""
+    bed_seeds: tuple[int, ...] = DEFAULT_BED_SEEDS
+    """settled beds each design is evaluated on, in this order; the loss is averaged over them
+    (default 4 beds, from the measured bed-to-bed noise: README, "How many beds")"""
+    racing: str = "none"
+    """racing over beds (agents.racing): none, wilcoxon (WilcoxonPruner) or halving
+    (SuccessiveHalvingPruner); a raced-out design stops before its last bed"""
+    racing_min_beds: int = 2
+    """beds every design runs before racing may stop it (>= 2)"""
     workers: int | None = None
     """parallel evaluations: None = CPU count, 0 = in this process"""
     scheduler: str | None = None
@@ -86,6 +94,15 @@ class StudyConfig:
             raise ValueError("bed_seeds must list at least one bed seed")
         if len(set(self.bed_seeds)) != len(self.bed_seeds):
             raise ValueError(f"bed_seeds must not repeat, got {self.bed_seeds}")
+        from .racing import RULES
+
+        if self.racing not in RULES:
+            raise ValueError(f"racing must be one of {', '.join(RULES)}, got {self.racing!r}")
+        if self.racing != "none" and self.method == "nsga2":
+            raise ValueError("racing works on the scalar loss; nsga2 has two objectives (Optuna's pruners "
+                             "are single-objective): use racing='none' with nsga2")
+        if self.racing_min_beds < 2:
+            raise ValueError(f"racing_min_beds must be >= 2, got {self.racing_min_beds}")
         if len(self.objectives) != 2:
             raise ValueError(f"objectives must name exactly 2 metrics, got {self.objectives}")
         if self.popsize is not None and self.popsize < 2:

@@ -32,6 +32,7 @@ class Evaluator:
         self._bar_initial = 0
         self._pending: dict[str, list] = {}  # candidate_id -> futures still running
         self._cands: dict[str, Candidate] = {}
+        self._seeds: dict[str, tuple[int, ...]] = {}  # candidate_id -> beds of its current start
         self._bar = None
         self._bar_total = total
         self._desc = desc
@@ -59,9 +60,13 @@ class Evaluator:
         if n:
             self._bar.update(n)
 
-    def eval_ids(self, cand: Candidate) -> list[str]:
-        """The ``eval_id`` of each of the candidate's simulations."""
-        return [f"{cand.candidate_id}/s{s}" for s in self.config.bed_seeds]
+    def eval_ids(self, cand: Candidate, seeds: Sequence[int] | None = None) -> list[str]:
+        """The ``eval_id`` of the candidate's simulation on each bed of ``seeds`` (default all)."""
+        return [f"{cand.candidate_id}/s{s}" for s in (self.config.bed_seeds if seeds is None else seeds)]
+
+    def stored_rows(self, cand: Candidate) -> list[dict[str, Any]]:
+        """The candidate's stored rows, in bed-seed order (beds it has not run are left out)."""
+        return [r for r in (self.store.get(e) for e in self.eval_ids(cand)) if r is not None]
 
     def _task(self, cand: Candidate, seed: int) -> dict[str, Any]:
         c = self.config
@@ -73,14 +78,16 @@ class Evaluator:
         task.update(cand.extra)
         return task
 
-    def start(self, cands: Iterable[Candidate]) -> None:
-        """Submit every unfinished simulation of ``cands``."""
+    def start(self, cands: Iterable[Candidate], seeds: Sequence[int] | None = None) -> None:
+        """Submit every unfinished simulation of ``cands`` on ``seeds`` (default every bed seed)."""
+        seeds = tuple(self.config.bed_seeds if seeds is None else seeds)
         for cand in cands:
             if cand.candidate_id in self._cands:
                 raise ValueError(f"candidate {cand.candidate_id!r} started twice")
             self._cands[cand.candidate_id] = cand
+            self._seeds[cand.candidate_id] = seeds
             futs = []
-            for seed, eid in zip(self.config.bed_seeds, self.eval_ids(cand), strict=True):
+            for seed, eid in zip(seeds, self.eval_ids(cand, seeds), strict=True):
                 row = self.store.get(eid)
                 if row is None:
                     self._progress(0)
@@ -135,22 +142,32 @@ class Evaluator:
     def _score(self, cid: str) -> Score:
         del self._pending[cid]
         cand = self._cands.pop(cid)
-        return Score(cand, [self.store.get(e) for e in self.eval_ids(cand)])
+        return Score(cand, [self.store.get(e) for e in self.eval_ids(cand, self._seeds.pop(cid))])
 
     @property
     def n_running(self) -> int:
         """Candidates started and not yet returned by :meth:`poll`."""
         return len(self._pending)
 
-    def evaluate(self, cands: Sequence[Candidate]) -> list[Score]:
-        """Evaluate ``cands`` (resuming), in their order."""
-        self.start(cands)
+    def evaluate(self, cands: Sequence[Candidate], seeds: Sequence[int] | None = None) -> list[Score]:
+        """Evaluate ``cands`` (resuming) on ``seeds`` (default every bed seed), in their order."""
+        self.start(cands, seeds)
         want = {c.candidate_id for c in cands}
         got: dict[str, Score] = {}
         while want - set(got):
             for s in self.poll(block=True):
                 got[s.candidate.candidate_id] = s
         return [got[c.candidate_id] for c in cands]
+
+    def drop(self, n: int) -> None:
+        """Take ``n`` simulations that will not run (raced-out designs) off the progress bar's total."""
+        if n <= 0:
+            return
+        if self._bar_total is not None:
+            self._bar_total -= n
+        if self._bar is not None and self._bar.total is not None:
+            self._bar.total -= n
+            self._bar.refresh()
 
     def close(self, cancel: bool = False) -> None:
         """Close the progress bar and the pool."""

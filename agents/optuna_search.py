@@ -16,6 +16,11 @@ two runs with the same seed agree only with ``workers=0``/``1``; NSGA-II propose
 generation from the previous one and is less sensitive. Either way the results file and the
 SQLite storage make resuming exact.
 
+Racing (``config.racing``, tpe and gp; :mod:`agents.racing`): each trial runs its beds in
+stages; a raced-out trial is told PRUNED with its mean loss over the beds it ran as its last
+intermediate value (TPE then treats it as a pruned trial). Trials run concurrently, so with
+several workers the racing decisions, like the proposals, depend on the finishing order.
+
 Resuming: the study lives in ``<out>/optuna.db`` (SQLite, ``load_if_exists=True``). Trials left
 RUNNING by an interrupt are evaluated again under the same trial number (rows already in the
 results file are reused), then told. A simulation that raises makes its trial FAIL, which
@@ -71,36 +76,50 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             return Candidate(f"{config.method}-t{trial.number:04d}", design, a, config.method)
 
         def finished(t) -> bool:  # FAIL only ever comes from a failed simulation (see tell)
-            return t.state in (TrialState.COMPLETE, TrialState.FAIL)
+            return t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
 
+        race = study.race
+        ev = study.evaluator
         trials = ostudy.get_trials(deepcopy=False)
         done = {t.number for t in trials if finished(t)}
-        running: dict[str, int] = {}
-        ev = study.evaluator
+        for t in trials:  # finished designs of an earlier run join the race (the incumbent)
+            if t.state == TrialState.COMPLETE and race.active:
+                race.add_finished(Score(candidate(t), ev.stored_rows(candidate(t))))
+        running: dict[str, tuple] = {}  # candidate_id -> (optuna Trial, race entry)
+
+        def begin(trial) -> None:
+            entry = race.begin(candidate(trial))
+            running[entry.candidate.candidate_id] = (trial, entry)
+            ev.start([entry.candidate], seeds=race.next_seeds(entry))
+
         for t in trials:  # interrupted trials: evaluate again (stored rows are reused), then tell
             if t.state == TrialState.RUNNING:
-                c = candidate(t)
-                ev.start([c])
-                running[c.candidate_id] = t.number
+                begin(optuna.Trial(ostudy, t._trial_id))
 
-        def tell(score: Score) -> None:
-            number = running.pop(score.candidate.candidate_id)
-            if score.ok:
-                ostudy.tell(number, _values(score, config))
+        def tell(trial, entry) -> None:
+            score = Score(entry.candidate, entry.rows)
+            if entry.stopped:  # raced out: PRUNED, with its mean over the beds it ran
+                trial.report(score.loss, step=len(entry.rows))
+                ostudy.tell(trial.number, state=TrialState.PRUNED)
+                ev.drop(len(config.bed_seeds) - len(entry.rows))
+            elif score.ok:
+                ostudy.tell(trial.number, _values(score, config))
             else:
-                ostudy.tell(number, state=TrialState.FAIL)
-            done.add(number)
+                ostudy.tell(trial.number, state=TrialState.FAIL)
+            done.add(trial.number)
 
         while len(done) + len(running) < config.budget or running:
             while len(running) < ev.slots and len(done) + len(running) < config.budget:
-                trial = ostudy.ask(dists)
-                c = candidate(trial)
-                ev.start([c])
-                running[c.candidate_id] = trial.number
+                begin(ostudy.ask(dists))
             for score in ev.poll(block=True):
-                tell(score)
-        # every finished trial in trial-number order (those of earlier runs included)
+                trial, entry = running[score.candidate.candidate_id]
+                if race.update(entry, score):
+                    del running[score.candidate.candidate_id]
+                    tell(trial, entry)
+                else:
+                    ev.start([entry.candidate], seeds=race.next_seeds(entry))
+        # every finished trial in trial-number order (those of earlier runs included), from the store
         by_number = {t.number: t for t in ostudy.get_trials(deepcopy=False) if finished(t)}
         cands = [candidate(by_number[n]) for n in sorted(by_number)]
-        study.record(ev.evaluate(cands))
+        study.record([Score(c, ev.stored_rows(c)) for c in cands])
         return study.finish()

@@ -196,7 +196,10 @@ def finish_study(study: Study) -> StudyResult:
     c = study.config
     objectives = c.objectives
     scores = study.scores
-    ranked = sorted(scores, key=lambda s: (s.loss, s.candidate.candidate_id))
+    n_beds = len(c.bed_seeds)
+    # designs that ran every bed first: a raced-out design's mean is over fewer beds
+    ranked = sorted(scores, key=lambda s: (len(s.rows) < n_beds, s.loss, s.candidate.candidate_id))
+    racing = study.race.summary(len(scores)) if study.race.active else ""
     best = [add_intervals(s.summary(objectives), s, study.references) for s in ranked[: c.top]]
     front_idx = pareto_front([s.objective_values(objectives) for s in scores])
     pareto = sorted((scores[i].summary(objectives) for i in front_idx), key=lambda d: d[objectives[0]])
@@ -205,7 +208,8 @@ def finish_study(study: Study) -> StudyResult:
     table = results_table(best, refs, objectives)
     n_fail = sum(not s.ok for s in scores)
     text = (f"# Design study: {title}\n\n{len(scores)} designs x {len(c.bed_seeds)} beds "
-            f"({n_fail} failed); loss = -mean reward (lower is better).\n\n## Best designs\n\n{table}\n")
+            f"({n_fail} failed); loss = -mean reward (lower is better).\n\n"
+            + (f"{racing}\n\n" if racing else "") + f"## Best designs\n\n{table}\n")
     if c.method == "nsga2":
         ptable = results_table(pareto, [], objectives)
         text += f"\n## Pareto front ({' vs '.join(objectives)})\n\n{ptable}\n"
@@ -222,7 +226,7 @@ def finish_study(study: Study) -> StudyResult:
         recording = record_best(study, ranked[0])
     return StudyResult(out_dir=study.out, results_path=study.store.path, scores=scores,
                        references=study.references, best=best, pareto=pareto, table=table,
-                       figures=figures, recording=recording)
+                       figures=figures, recording=recording, racing=racing)
 
 
 def _save(fig, ax, xlabel: str, ylabel: str, title: str, path: Path) -> Path:

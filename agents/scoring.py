@@ -107,3 +107,5 @@ class StudyResult:
     table: str
     figures: list[Path] = field(default_factory=list)
     recording: Path | None = None
+    racing: str = ""
+    """what racing did (agents.racing.Race.summary), empty when it was off"""

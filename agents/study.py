@@ -67,6 +67,15 @@ class Study:
         self.evaluator._bar_initial = min(len(self.store.rows), total)
         self.scores: list[Score] = []
         self.references: list[Score] = []
+        from .racing import Race
+
+        self.race = Race(config.bed_seeds, config.racing, config.racing_min_beds)
+        if config.racing == "wilcoxon" and len(config.bed_seeds) < 5:
+            import warnings
+
+            warnings.warn(f"racing='wilcoxon' with {len(config.bed_seeds)} beds cannot stop a design before "
+                          "its last bed (the exact test needs 4 beds for p < 0.1): use >= 5 beds or "
+                          "racing='halving'", stacklevel=2)
 
     def __enter__(self) -> Study:
         return self
@@ -78,7 +87,23 @@ class Study:
         """Evaluate No-ring and Ring on the study's bed seeds (when ``config.references``)."""
         if self.config.references:
             self.references = self.evaluator.evaluate(reference_candidates())
+            for ref in self.references:
+                if ref.ok:
+                    self.race.add_finished(ref)
         return self.references
+
+    def evaluate(self, cands: Sequence[Candidate]) -> list[Score]:
+        """Evaluate ``cands`` on the study's beds, racing them when ``config.racing`` is on.
+
+        Without racing every design runs every bed; with it (:mod:`agents.racing`) the designs
+        run bed by bed in stages and a clearly worse one stops early. Scores in ``cands`` order.
+        """
+        if not self.race.active:
+            return self.evaluator.evaluate(cands)
+        before = self.race.n_saved
+        scores = self.race.evaluate(self.evaluator, cands)
+        self.evaluator.drop(self.race.n_saved - before)
+        return scores
 
     def record(self, scores: Iterable[Score]) -> None:
         """Add finished search candidates, in proposal order."""

@@ -1,6 +1,7 @@
 """The study's simulation set: Gamma x four reference bodies x six beds, summary table, figures.
 
     python examples/campaign.py --preset fast --workers 2      # 144 simulations
+    python examples/campaign.py --gammas 1.0 --bodies no_ring ring --duration 8   # the study's 8 s
     SMOKE_TEST=1 python examples/campaign.py                   # tiny preset, 2 Gamma x 2 bodies x 1 bed
 """
 
@@ -19,13 +20,15 @@ def main() -> None:
     parser.add_argument("--bodies", nargs="+", default=["no_ring", "ring"] if SMOKE_TEST else BODIES,
                         choices=BODIES)
     parser.add_argument("--seeds", type=int, nargs="+", default=[0] if SMOKE_TEST else list(range(6)))
+    parser.add_argument("--duration", type=float, default=None,
+                        help="shaking time, s (default the preset's; the study shakes 8 s)")
     parser.add_argument("--workers", type=int, default=0 if SMOKE_TEST else None)
     parser.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
     parser.add_argument("--out", default=None, help="default runs/campaign-<preset>")
     args = parser.parse_args()
     config = CampaignConfig(preset=args.preset, gammas=tuple(args.gammas), bodies=tuple(args.bodies),
-                            seeds=tuple(args.seeds), workers=args.workers, scheduler=args.scheduler,
-                            out=args.out)
+                            seeds=tuple(args.seeds), duration=args.duration, workers=args.workers,
+                            scheduler=args.scheduler, out=args.out)
     out = run(config)
     print(out["table"])
     print(f"summary: {out['summary']}")

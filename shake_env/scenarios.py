@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import csv
 import math
+import re
 from dataclasses import asdict, dataclass, field, replace
 from pathlib import Path
 
@@ -386,6 +387,8 @@ def _registry() -> dict[str, Scenario]:
     return reg
 
 
+_STUDY_NAME = re.compile(r"study-gamma-(?P<gamma>[0-9]*\.?[0-9]+)(?:-(?P<duration>[0-9]*\.?[0-9]+)s)?")
+
 SCENARIOS: dict[str, Scenario] = _registry()
 """Named scenarios. ``study-gamma-<x>`` for any x in [0, 10] also works with :func:`get_scenario`."""
 
@@ -393,7 +396,9 @@ SCENARIOS: dict[str, Scenario] = _registry()
 def get_scenario(scenario: str | Scenario) -> Scenario:
     """A registered scenario by name (or a Scenario passed through).
 
-    Also accepts ``study-gamma-<Gamma>`` for any Gamma and ``accelerogram:<path.csv>``.
+    Also accepts ``study-gamma-<Gamma>`` for any Gamma, ``study-gamma-<Gamma>-<T>s`` for the
+    same sinusoid shaken ``T`` seconds instead of the preset's ``shake.duration`` (e.g.
+    ``study-gamma-1.0-8s``, the study's 8 s), and ``accelerogram:<path.csv>``.
 
     Raises:
         ValueError: unknown name, listing the known ones.
@@ -404,15 +409,16 @@ def get_scenario(scenario: str | Scenario) -> Scenario:
         raise ValueError(f"scenario must be a name or a Scenario, got {type(scenario).__name__}")
     if scenario in SCENARIOS:
         return SCENARIOS[scenario]
-    if scenario.startswith("study-gamma-"):
-        try:
-            g = float(scenario.removeprefix("study-gamma-"))
-        except ValueError:
-            pass
-        else:
+    m = _STUDY_NAME.fullmatch(scenario)
+    if m:
+        g = float(m["gamma"])
+        if m["duration"] is None:
             return Scenario(name=scenario, gamma=g, description=f"study sinusoid, Gamma = {g}, 5 Hz")
+        t = float(m["duration"])
+        return Scenario(name=scenario, gamma=g, duration=t,
+                        description=f"study sinusoid, Gamma = {g}, 5 Hz, shaken {t:g} s")
     if scenario.startswith("accelerogram:"):
         p = scenario.removeprefix("accelerogram:")
         return Scenario(name=scenario, kind="accelerogram", path=p, description=f"accelerogram {p}")
     raise ValueError(f"unknown scenario {scenario!r}; known scenarios: {', '.join(SCENARIOS)} "
-                     "(also study-gamma-<Gamma> and accelerogram:<file.csv>)")
+                     "(also study-gamma-<Gamma>, study-gamma-<Gamma>-<T>s and accelerogram:<file.csv>)")

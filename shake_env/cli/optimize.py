@@ -54,8 +54,15 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p.add_argument("--method", required=True, choices=["cma", "tpe", "gp", "nsga2", "random", "grid"])
     p.add_argument("--budget", type=int, default=24, help="designs to evaluate (default 24)")
     add_common(p)
-    p.add_argument("--bed-seeds", type=seed_list, default=(0,),
-                   help="settled beds each design runs on, e.g. 0-2 (default 0)")
+    p.add_argument("--bed-seeds", type=seed_list, default=(0, 1, 2, 3),
+                   help="settled beds each design runs on, in this order, e.g. 0-5 (default 0-3: 4 beds, "
+                        "from the measured bed-to-bed noise, see the README)")
+    p.add_argument("--racing", default="none", choices=["none", "wilcoxon", "halving"],
+                   help="stop designs that are clearly worse after a few beds: wilcoxon (Optuna's "
+                        "WilcoxonPruner, paired test vs the incumbent; needs >= 5 beds to save any) or "
+                        "halving (SuccessiveHalvingPruner on the running mean); default none")
+    p.add_argument("--racing-min-beds", type=int, default=2,
+                   help="beds every design runs before racing may stop it (default 2)")
     p.add_argument("--scheduler", default=None,
                    help="Dask scheduler address tcp://host:port (overrides --workers)")
     p.add_argument("--popsize", type=int, default=None, help="CMA-ES / NSGA-II population")
@@ -79,6 +86,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         config = StudyConfig(method=args.method, preset=args.preset, scenario=args.scenario,
                              budget=args.budget, seed=args.seed, bed_seeds=args.bed_seeds,
+                             racing=args.racing, racing_min_beds=args.racing_min_beds,
                              workers=args.workers, scheduler=args.scheduler, out=args.out,
                              cache_dir=args.cache_dir, popsize=args.popsize, sigma0=args.sigma0,
                              grid_levels=args.grid_levels, objectives=tuple(args.objectives),
@@ -95,6 +103,8 @@ def run(args: argparse.Namespace) -> int:
     print(f"\n{config.method} on {config.scenario} (preset {config.preset}), {len(result.scores)} designs "
           f"x {len(config.bed_seeds)} beds; loss = -mean reward\n")
     print(result.table)
+    if result.racing:
+        print(f"\n{result.racing}")
     print(f"\nresults: {result.results_path}")
     for f in [*result.figures, *([result.recording] if result.recording else [])]:
         print(f"wrote {f}")

@@ -24,6 +24,7 @@ def tiny(bed_cache, tmp_path):
         kw.setdefault("workers", 0)
         kw.setdefault("references", False)
         kw.setdefault("progress", False)
+        kw.setdefault("bed_seeds", (0,))
         return StudyConfig(method=method, preset="tiny", cache_dir=bed_cache, **kw)
 
     return make

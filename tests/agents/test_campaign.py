@@ -21,3 +21,15 @@ def test_campaign_table_and_figures(bed_cache, tmp_path):
     text = out["summary"].read_text()
     assert "No-ring" in text and f"{sink.mean():.3g} ± {sink.std():.2g}" in text
     assert any(p.name == "sink_tilt_vs_gamma.png" for p in out["figures"])
+
+
+def test_campaign_shaking_time(bed_cache, tmp_path):
+    """``duration`` shakes every run that long (scenario study-gamma-<Gamma>-<T>s)."""
+    config = CampaignConfig(preset="tiny", gammas=(0.5,), bodies=("ring",), seeds=(0,), duration=0.3,
+                            workers=0, out=str(tmp_path / "camp"), cache_dir=bed_cache, progress=False,
+                            figures=False)
+    out = run(config)
+    (row,) = ResultsStore(out["results"]).rows
+    assert row["eval_id"] == "ring-G0.5-0.3s/s0" and row["scenario"] == "study-gamma-0.5-0.3s"
+    assert row["status"] == "ok" and abs(row["shake_time_s"] - 0.3) < 0.03
+    assert "shaken 0.3 s" in out["summary"].read_text()

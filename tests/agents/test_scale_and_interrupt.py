@@ -36,7 +36,7 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     script = Path(sys.executable).with_name("shake-env")
     prog = [str(script)] if script.exists() else [sys.executable, "-m", "shake_env.cli"]
     cmd = [*prog, "optimize", "--method", "random", "--preset", "tiny", "--budget", "3", "--seed", "5",
-           "--workers", "1", "--no-references", "--no-plots", "--no-progress",
+           "--bed-seeds", "0", "--workers", "1", "--no-references", "--no-plots", "--no-progress",
            "--out", str(out), "--cache-dir", bed_cache]
     # a suite started in the background of a non-interactive shell (`cmd &`) inherits SIGINT
     # ignored, and a Python started so never raises KeyboardInterrupt: give the study the

@@ -26,6 +26,15 @@ def test_study_gamma_names_and_amplitude():
     assert sc.shake_duration(TINY) == TINY.shake.duration
 
 
+def test_study_gamma_with_shaking_time():
+    sc = get_scenario("study-gamma-1.0-8s")
+    assert sc.gamma == 1.0 and sc.duration == 8.0 and sc.shake_duration(TINY) == 8.0
+    assert get_scenario("study-gamma-0.25-2.5s").shake_duration(TINY) == 2.5
+    for bad in ("study-gamma-1.0-8", "study-gamma-1.0-s", "study-gamma-1.0-0s"):
+        with pytest.raises(ValueError, match=r"duration|unknown scenario"):
+            get_scenario(bad)
+
+
 def test_resolve_draws_within_ranges_deterministically():
     for name in ("study-gamma-list", "study-gamma-range", "kanai-tajimi-range",
                  "study-gamma-1.0-density-range"):

@@ -1,0 +1,119 @@
+"""Racing over beds: a clearly worse design stops early, a better one runs every bed, and a
+raced study resumes without losing or repeating a simulation."""
+
+from __future__ import annotations
+
+import shutil
+
+import numpy as np
+import pytest
+
+from agents import StudyConfig, run_study
+from agents.racing import Race
+from agents.scoring import Candidate, Score
+from agents.store import ResultsStore
+
+SEEDS = (0, 1, 2, 3, 4, 5)
+
+
+class FakeEvaluator:
+    """Start/poll like agents.evaluator.Evaluator, with a known loss per (design, bed)."""
+
+    def __init__(self, losses):
+        self.losses, self.pending, self.ran = losses, [], []
+
+    def start(self, cands, seeds=None):
+        for c in cands:
+            self.pending.append((c, tuple(seeds)))
+
+    def poll(self, block=True):
+        out, self.pending = self.pending, []
+        scores = []
+        for c, seeds in out:
+            self.ran += [(c.candidate_id, s) for s in seeds]
+            rows = [{"seed": s, "status": "ok", "reward": -self.losses[c.candidate_id][s]} for s in seeds]
+            scores.append(Score(c, rows))
+        return scores
+
+
+def _race(rule, losses):
+    rng = np.random.default_rng(0)
+    ref = 1.0 + 0.3 * rng.standard_normal(len(SEEDS))
+    race = Race(SEEDS, rule)
+    race.add_finished(Score(Candidate("ref", None), [{"seed": s, "status": "ok", "reward": -v}
+                                                     for s, v in zip(SEEDS, ref, strict=True)]))
+    table = {name: dict(zip(SEEDS, ref + shift + 0.3 * rng.standard_normal(len(SEEDS)), strict=True))
+             for name, shift in losses.items()}
+    ev = FakeEvaluator(table)
+    scores = race.evaluate(ev, [Candidate(n, None) for n in losses])
+    return race, {s.candidate.candidate_id: len(s.rows) for s in scores}, ev
+
+
+def test_wilcoxon_stops_a_clearly_worse_design_and_keeps_a_better_one():
+    race, beds, ev = _race("wilcoxon", {"worse": 3.0, "better": -0.5, "same": 0.0})
+    # exact one-sided test: every bed worse gives p = 0.5^n, below 0.1 from the 4th bed on
+    assert beds == {"worse": 4, "better": 6, "same": 6}
+    assert race.n_stopped == 1 and race.n_saved == 2
+    assert ("worse", 4) not in ev.ran and ("worse", 5) not in ev.ran
+    assert "1 of 3 designs stopped early, 2 of 18 simulations saved" in race.summary(3)
+
+
+def test_halving_keeps_only_the_best_third_past_the_first_beds():
+    race, beds, _ = _race("halving", {"worse": 3.0, "worse2": 2.0, "better": -0.5})
+    assert beds["better"] == 6 and beds["worse"] == 2 and beds["worse2"] == 2
+    assert race.n_saved == 8
+
+
+def test_no_racing_runs_every_bed():
+    race, beds, _ = _race("none", {"worse": 3.0, "better": -0.5})
+    assert set(beds.values()) == {6} and race.n_saved == 0 and not race.active
+
+
+def test_racing_settings_are_checked():
+    with pytest.raises(ValueError, match="racing must be one of"):
+        StudyConfig(method="cma", racing="fastest")
+    with pytest.raises(ValueError, match="nsga2"):
+        StudyConfig(method="nsga2", racing="halving")
+    with pytest.raises(ValueError, match="racing_min_beds"):
+        StudyConfig(method="cma", racing="halving", racing_min_beds=1)
+
+
+def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_path):
+    import agents.evaluator as evaluator_module
+
+    kw = dict(budget=4, popsize=4, bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
+    full = run_study(tiny("cma", out=str(tmp_path / "full"), **kw))
+    n_rows = len(ResultsStore(full.results_path).rows)
+    beds = {s.candidate.candidate_id: len(s.rows) for s in full.scores}
+    assert n_rows == 2 * 3 + sum(beds.values())  # references on every bed, designs as raced
+    assert min(beds.values()) == 2 and max(beds.values()) == 3  # halving stopped some, kept some
+    assert "racing (halving" in (full.out_dir / "summary.md").read_text() and full.racing
+    # the best row ran every bed
+    assert full.best[0]["n_seeds"] == 3
+    # interrupted: the last stored simulation is lost
+    part = tmp_path / "part"
+    shutil.copytree(full.out_dir, part)
+    lines = (part / "results.csv").read_text().splitlines(keepends=True)
+    (part / "results.csv").write_text("".join(lines[:-1]))
+    calls = []
+    real = evaluator_module.evaluate_task
+    monkeypatch.setattr(evaluator_module, "evaluate_task",
+                        lambda task: calls.append(task["eval_id"]) or real(task))
+    resumed = run_study(tiny("cma", out=str(part), **kw))
+    assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
+    assert {s.candidate.candidate_id: len(s.rows) for s in resumed.scores} == beds  # same decisions
+    assert [s.loss for s in resumed.scores] == [s.loss for s in full.scores]
+
+
+def test_tpe_racing_prunes_and_counts(tiny):
+    import optuna
+
+    res = run_study(tiny("tpe", budget=5, bed_seeds=(0, 1, 2), racing="halving", references=True,
+                         plots=False))
+    storage = f"sqlite:///{(res.out_dir / 'optuna.db').resolve()}"
+    states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
+    n_pruned = sum(s == optuna.trial.TrialState.PRUNED for s in states)
+    assert len(states) == 5 and all(s.is_finished() for s in states)
+    assert n_pruned == sum(len(s.rows) < 3 for s in res.scores) >= 1
+    rows = ResultsStore(res.results_path).rows
+    assert len(rows) == len({r["eval_id"] for r in rows}) == 6 + sum(len(s.rows) for s in res.scores)
