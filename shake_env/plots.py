@@ -286,8 +286,12 @@ def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[P
     return written
 
 
-def plot_vs_gamma(df, out: Path) -> Path | None:
-    """Final sink and maximum tilt vs Gamma per design, mean +- 1 sigma over seeds."""
+def plot_vs_gamma(df, out: Path, name: str = "sink_tilt_vs_gamma", title: str = "mean ± 1σ over seeds"
+                  ) -> Path | None:
+    """Final sink and maximum tilt vs Gamma per design, mean +- 1 sigma over seeds.
+
+    Writes ``<out>/<name>.png`` and ``.svg``; returns the PNG's path (None without Gamma values).
+    """
     plt = _pyplot()
     need = [c for c in ("final_sink_mm", "max_tilt_deg") if c not in df.columns]
     if need:
@@ -310,10 +314,11 @@ def plot_vs_gamma(df, out: Path) -> Path | None:
         ax.set_xlabel("Γ = A (2πf)² / g")
         ax.grid(alpha=0.3)
     axes[0].legend(fontsize=8)
-    fig.suptitle("mean ± 1σ over seeds")
+    fig.suptitle(title)
     fig.tight_layout()
-    path = out / "sink_tilt_vs_gamma.png"
+    path = out / f"{name}.png"
     fig.savefig(path, dpi=120)
+    fig.savefig(path.with_suffix(".svg"))
     plt.close(fig)
     return path
 
