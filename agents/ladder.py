@@ -17,6 +17,8 @@ box       ``box-20``,          20 cm box / ~6.5 cm bed (2200 grains); the SPEC b
           ``spec-bed``         ~8 cm (4000 grains), both with ``fast``'s contacts
 stiffness ``kn-1.2e5``,        k_n = 1.2e5 N/m and ``strict``'s 4e6 N/m on ``fast``'s beds
           ``strict``           re-settled (:func:`shake_env.bed_cache.bed_base`)
+time step ``dt-25``,           dt = t_c/25 and t_c/20 instead of t_c/50 (a speed trade, checked
+          ``dt-20``            here against the base), on ``fast``'s beds re-settled
 corner    ``corner``           the SPEC bed x literal mass x 8 s at ``fast``'s stiffness
 ========  ===================  ==========================================================
 
@@ -180,6 +182,18 @@ def _stiffer(name: str, kn: float, max_overlap_ratio: float) -> Any:
     return p
 
 
+def _coarser(name: str, steps_per_contact: int) -> Any:
+    """``fast`` at dt = t_c / ``steps_per_contact`` (instead of t_c/50), on fast's beds re-settled."""
+    import dem
+    from shake_env.bed_cache import BED_FROM
+
+    fast = dem.get_preset("fast")
+    p = fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
+                     trades="see agents.ladder", **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
+    p.extra[BED_FROM] = fast
+    return p
+
+
 def runs() -> dict[str, Run]:
     """Every run of the ladder, by name (cheapest and most decisive first)."""
     import dem
@@ -206,6 +220,10 @@ def runs() -> dict[str, Run]:
             1.0,
             note="kn = 1.2e5 N/m on fast's beds re-settled",
         ),
+        Run("dt-25", "time step", _coarser("ladder-dt25", 25), 1.0,
+            note="dt = t_c/25 (2x fast's) on fast's beds re-settled"),
+        Run("dt-20", "time step", _coarser("ladder-dt20", 20), 1.0,
+            note="dt = t_c/20 (2.5x fast's) on fast's beds re-settled"),
         Run("fast-8s", "time", fast, 8.0, note="fast, literal mass, the study's 8 s"),
         Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn"),
         Run(
@@ -242,6 +260,8 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("spec-bed@1s", "box-20@1s"),
     ("spec-bed@1s", "spec-bed-areal@1s"),
     ("kn-1.2e5@1s", "fast-4s@1s"),
+    ("fast-4s@1s", "dt-25@1s"),
+    ("fast-4s@1s", "dt-20@1s"),
     ("strict@1s", "fast-4s@1s"),
     ("corner@8s", "fast-8s@8s"),
     ("corner@8s", "fast-4s@1s"),

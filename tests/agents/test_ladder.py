@@ -81,6 +81,12 @@ def test_ladder_runs_and_designs_are_as_documented():
         assert (
             p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
         )
+    # the time-step rungs change only dt: t_c/25 and t_c/20 instead of t_c/50
+    for name, factor in (("dt-25", 2.0), ("dt-20", 2.5)):
+        p = runs[name].preset
+        assert p.solver.dt == pytest.approx(factor * fast.solver.dt, rel=1e-12)
+        assert p.contact == fast.contact and p.bed == fast.bed and p.shake == fast.shake
+        assert p.extra["bed_from"] == fast and runs[name].duration == 1.0
     assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
     assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset
     assert runs["spec-bed-areal"].density_ratio == 2.5

@@ -92,7 +92,8 @@ def run_collision(kind: str, e: float, fraction: float = 1.0 / 100.0):
         v.append(vk)
     t, d, v = map(np.asarray, (t, d, v))
     on = np.flatnonzero(d > 0)
-    assert len(on) > 50 and on[0] > 0 and on[-1] < len(d) - 1, "collision not resolved in the run"
+    resolved = len(on) >= round(0.8 / fraction) and on[0] > 0 and on[-1] < len(d) - 1
+    assert resolved, "collision not resolved in the run"
     k0, k1 = on[0], on[-1]
     # entry and exit by linear interpolation of the overlap between steps (free flight)
     t_in = t[k0 - 1] + (t[k0] - t[k0 - 1]) * -d[k0 - 1] / (d[k0] - d[k0 - 1])
@@ -131,3 +132,17 @@ def test_restitution_round_trip():
         for e in (0.1, 0.5, 0.88, 0.99):
             g = dem.gamma_for_restitution(e, KN, m_eff)
             assert dem.restitution(KN, m_eff, g) == pytest.approx(e, rel=1e-12)
+
+
+@pytest.mark.parametrize("kind", ["pair", "wall"])
+@pytest.mark.parametrize("steps", [50, 25, 20])
+def test_coarse_time_steps_keep_the_collision_law(kind, steps):
+    """dt = t_c/50 (the study's), t_c/25 and t_c/20 (the ladder's dt-25, dt-20 rungs): restitution
+    and contact time stay within 1 % of the textbook law (measured at e = 0.9: |error| <= 0.54 %,
+    the wall restitution at t_c/20; contact time -0.37 % at most)."""
+    e_meas, tc_meas, contact, m_eff = run_collision(kind, 0.9, fraction=1.0 / steps)
+    e_law = dem.restitution(KN, m_eff, contact.gamma_n)
+    tc_law = dem.contact_time(KN, m_eff, contact.gamma_n, "exact")
+    print(f"{kind} t_c/{steps}: e {e_meas / e_law - 1:+.3%}, t_c {tc_meas / tc_law - 1:+.3%}")
+    assert e_meas == pytest.approx(e_law, rel=0.01)
+    assert tc_meas == pytest.approx(tc_law, rel=0.01)
