@@ -129,7 +129,7 @@ def run_lammps(
 ) -> dict[str, Any]:
     """LAMMPS's side of the same evaluation (see the module docstring)."""
     import dem
-    from dem import lammps
+    from dem.bench import lammps
 
     t0 = time.perf_counter()
     sim = placed_sim(design, seed, preset, cache_dir)

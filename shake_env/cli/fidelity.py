@@ -138,7 +138,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _peer(args: argparse.Namespace) -> int:
     from agents import peer
-    from dem.lammps import lammps_binary
+    from dem.bench.lammps import lammps_binary
     from shake_env import Design
 
     if lammps_binary() is None:

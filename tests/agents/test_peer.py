@@ -7,8 +7,8 @@ import pytest
 
 import dem
 from agents import peer
-from dem import lammps
 from dem import observe as ob
+from dem.bench import lammps
 from shake_env import Design
 
 TINY = dem.get_preset("tiny")

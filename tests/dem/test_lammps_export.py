@@ -1,4 +1,4 @@
-"""The LAMMPS exporter (dem.lammps) and the benchmark's pieces (dem.bench).
+"""The LAMMPS exporter (dem.bench.lammps) and the benchmark's pieces (dem.bench).
 
 What is asserted: the data file holds every grain with dem's radius, position and mass
 (read back and compared, and LAMMPS's mass formula m = 4/3 pi r^3 rho applied to it gives
@@ -20,7 +20,7 @@ import pytest
 
 import dem
 from dem import bench
-from dem import lammps as L
+from dem.bench import lammps as L
 
 
 @pytest.fixture(scope="module")

@@ -50,7 +50,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .params import G_EARTH, ContactParams, SolverParams
+from ..params import G_EARTH, ContactParams, SolverParams
 
 GRAIN_TYPE = 1
 """LAMMPS atom type of the grains."""
@@ -118,7 +118,8 @@ def write_data(path: str | os.PathLike, pos: np.ndarray, radius: np.ndarray,
     if (pos[:, 0].min(initial=xlo) < xlo or pos[:, 0].max(initial=xhi) > xhi
             or pos[:, 1].min(initial=ylo) < ylo or pos[:, 1].max(initial=yhi) > yhi):
         raise ValueError(f"box {box} does not contain every grain")
-    lines = ["LAMMPS data file written by dem.lammps (quasi-2D bed; dem x-z = LAMMPS x-y)", "",
+    lines = ["LAMMPS data file written by dem.bench.lammps (quasi-2D bed; dem x-z = LAMMPS x-y)",
+             "",
              f"{n} atoms", f"{max(int(typ.max(initial=1)), BODY_TYPE)} atom types", "",
              f"{_f(xlo)} {_f(xhi)} xlo xhi", f"{_f(ylo)} {_f(yhi)} ylo yhi", "-0.005 0.005 zlo zhi", "",
              "Atoms # sphere", ""]
@@ -191,7 +192,8 @@ def write_rigid_infile(path: str | os.PathLike, body: RigidBodySpec) -> Path:
     vals = [body.mass, body.com[0], body.com[1], 0.0, i, i, i, 0.0, 0.0, 0.0,
             body.velocity[0], body.velocity[1], 0.0, 0.0, 0.0, i * body.omega]
     path = Path(path)
-    path.write_text("# rigid intruder written by dem.lammps\n1\n1 " + " ".join(map(_f, vals)) + " 0 0 0\n")
+    path.write_text("# rigid intruder written by dem.bench.lammps\n1\n1 " + " ".join(map(_f, vals))
+                    + " 0 0 0\n")
     return path
 
 
@@ -268,7 +270,7 @@ def input_script(data_file: str, contact: ContactParams, solver: SolverParams, r
     body = rigid_infile is not None
     movers = "all" if body else "grains"
     lines = [
-        "# shaken quasi-2D granular bed, written by dem.lammps",
+        "# shaken quasi-2D granular bed, written by dem.bench.lammps",
         "units si",
         "dimension 2",
         "atom_style sphere",
@@ -357,7 +359,7 @@ def evaluation_script(data_file: str, rigid_infile: str, contact: ContactParams,
     a, b = run.track
     w = _f(run.box_width)
     lines = [
-        "# one design evaluation (release, then shaking), written by dem.lammps",
+        "# one design evaluation (release, then shaking), written by dem.bench.lammps",
         "units si", "dimension 2", "atom_style sphere", "atom_modify map array", "boundary f f p",
         "comm_modify vel yes", f"read_data {data_file}",
         "variable total_mass equal mass(all)", 'print "DEM_TOTAL_MASS ${total_mass}"',
