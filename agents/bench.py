@@ -67,7 +67,7 @@ class BenchConfig:
     def __post_init__(self) -> None:
         from . import METHODS
 
-        self.methods, self.racing = tuple(self.methods), tuple(self.racing)
+        self.methods, self.racing = tuple(dict.fromkeys(self.methods)), tuple(dict.fromkeys(self.racing))
         self.bed_seeds, self.held_out = tuple(self.bed_seeds), tuple(self.held_out)
         bad = [m for m in self.methods if m not in METHODS or m == "nsga2"]
         if bad or not self.methods:
@@ -138,14 +138,17 @@ def run(config: BenchConfig, client=None) -> dict[str, Any]:
                        budget=max(1, len(picks)), bed_seeds=config.held_out, workers=config.workers,
                        cache_dir=config.cache_dir, out=str(out / "held-out"), progress=config.progress,
                        plots=False)
-    cands = [Candidate(f"pick-{p['method']}-{p['racing']}", p["best"].candidate.design,
-                       p["best"].candidate.action, p["method"]) for p in picks if p["best"] is not None]
+    def pick_id(p) -> str:  # names the picked design too: a grown budget may pick another one
+        return f"pick-{p['method']}-{p['racing']}-{p['best'].candidate.candidate_id}"
+
+    cands = [Candidate(pick_id(p), p["best"].candidate.design, p["best"].candidate.action, p["method"])
+             for p in picks if p["best"] is not None]
     with Study(hcfg, client) as study:
         refs = study.evaluator.evaluate(reference_candidates())
         held = dict(zip([c.candidate_id for c in cands], study.evaluator.evaluate(cands), strict=True))
     rows = []
     for p in picks:
-        cid = f"pick-{p['method']}-{p['racing']}"
+        cid = pick_id(p) if p["best"] is not None else None
         row: dict[str, Any] = {"method": p["method"], "racing": p["racing"], "designs": p["designs"],
                                "search_sims": p["search_sims"]}
         if cid in held:

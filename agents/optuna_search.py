@@ -18,7 +18,10 @@ SQLite storage make resuming exact.
 
 Racing (``config.racing``, tpe and gp; :mod:`agents.racing`): each trial runs its beds in
 stages; a raced-out trial is told PRUNED with its mean loss over the beds it ran as its last
-intermediate value (TPE then treats it as a pruned trial). Trials run concurrently, so with
+intermediate value under TPE (which models pruned trials), and COMPLETE with that mean under
+GP (whose sampler sees only complete trials). The beds the race gave each trial are kept as
+its user attribute ``race_beds``, so a resumed study reports them and re-enters every finished
+trial into the race as it ran. Trials run concurrently, so with
 several workers the racing decisions, like the proposals, depend on the finishing order.
 
 Resuming: the study lives in ``<out>/optuna.db`` (SQLite, ``load_if_exists=True``). Trials left
@@ -80,11 +83,24 @@ def run(config: StudyConfig, client=None) -> StudyResult:
 
         race = study.race
         ev = study.evaluator
+
+        def raced_rows(t) -> list:
+            """The rows of a finished trial: the beds the race gave it (user attr race_beds)."""
+            rows = ev.stored_rows(candidate(t))
+            n = t.user_attrs.get("race_beds")
+            return rows[:n] if n is not None else rows
+
+        trials = ostudy.get_trials(deepcopy=False)
+        for t in trials:  # a trial an interrupt caught inside ask() may lack parameters: it failed
+            if t.state == TrialState.RUNNING and any(f"a{i}" not in t.params for i in range(k)):
+                ostudy.tell(t.number, state=TrialState.FAIL)
         trials = ostudy.get_trials(deepcopy=False)
         done = {t.number for t in trials if finished(t)}
-        for t in trials:  # finished designs of an earlier run join the race (the incumbent)
-            if t.state == TrialState.COMPLETE and race.active:
-                race.add_finished(Score(candidate(t), ev.stored_rows(candidate(t))))
+        for t in trials:  # designs finished by an earlier run join the race as they ran
+            if race.active and t.state in (TrialState.COMPLETE, TrialState.PRUNED):
+                rows = raced_rows(t)
+                stopped = len(rows) < len(config.bed_seeds)
+                race.add_finished(Score(candidate(t), rows), stopped=stopped)
         running: dict[str, tuple] = {}  # candidate_id -> (optuna Trial, race entry)
 
         def begin(trial) -> None:
@@ -98,11 +114,13 @@ def run(config: StudyConfig, client=None) -> StudyResult:
 
         def tell(trial, entry) -> None:
             score = Score(entry.candidate, entry.rows)
-            if entry.stopped:  # raced out: PRUNED, with its mean over the beds it ran
+            trial.set_user_attr("race_beds", len(entry.rows))
+            if entry.stopped:
+                ev.drop(len(config.bed_seeds) - len(entry.rows))
+            if entry.stopped and config.method == "tpe":  # raced out: PRUNED, its partial mean last
                 trial.report(score.loss, step=len(entry.rows))
                 ostudy.tell(trial.number, state=TrialState.PRUNED)
-                ev.drop(len(config.bed_seeds) - len(entry.rows))
-            elif score.ok:
+            elif score.ok:  # GP sees only COMPLETE trials: a raced-out one is told its partial mean
                 ostudy.tell(trial.number, _values(score, config))
             else:
                 ostudy.tell(trial.number, state=TrialState.FAIL)
@@ -120,6 +138,5 @@ def run(config: StudyConfig, client=None) -> StudyResult:
                     ev.start([entry.candidate], seeds=race.next_seeds(entry))
         # every finished trial in trial-number order (those of earlier runs included), from the store
         by_number = {t.number: t for t in ostudy.get_trials(deepcopy=False) if finished(t)}
-        cands = [candidate(by_number[n]) for n in sorted(by_number)]
-        study.record([Score(c, ev.stored_rows(c)) for c in cands])
+        study.record([Score(candidate(by_number[n]), raced_rows(by_number[n])) for n in sorted(by_number)])
         return study.finish()

@@ -14,13 +14,16 @@ whether it goes on. The pruners are Optuna's, driven by one in-memory Optuna stu
   earliest (p = 0.0625 < 0.1); with 6 beds it saves at most 2 of 6.
 - ``"halving"``: :class:`optuna.pruners.SuccessiveHalvingPruner` (``min_resource = min_beds``,
   ``reduction_factor = 3``). Reported value: the running mean loss, step = beds done. A design
-  goes past ``min_beds`` beds only if its running mean is in the best third of those seen at
-  that point (aggressive: no test, the bed-to-bed noise can stop a good design).
+  goes past ``min_beds`` beds only if its running mean is in the best third (rounded down, at
+  least the best one) of all designs, references included, that reached that point: with
+  fewer than 6 of them, only a new best goes on. With more than ``3 min_beds`` beds there is a
+  second decision at ``3 min_beds``. Aggressive: no test, the bed-to-bed noise can stop a good
+  design.
 - ``"none"``: every design runs every bed.
 
 A raced-out design keeps the losses of the beds it ran; its score is their mean (the optimiser
-is told that mean: CMA-ES, random and grid as a loss, TPE/GP as a PRUNED trial with the mean
-as its last intermediate value). The report ranks only designs that ran every bed.
+is told that mean: CMA-ES, random, grid and GP as its loss, TPE as a PRUNED trial with the
+mean as its last intermediate value). The report ranks the designs that ran every bed first.
 
 Determinism and resume: for CMA-ES, random and grid the race is run stage by stage (every
 racing design's next bed, in parallel), and the decisions depend only on the stored losses,
@@ -169,12 +172,20 @@ class Race:
         else:
             entry.trial.report(losses[k], step=seed)
 
-    def add_finished(self, score: Score) -> None:
-        """Enter a design already run on every bed (a reference) as a finished one."""
+    def add_finished(self, score: Score, stopped: bool = False) -> None:
+        """Enter a design that has already run (a reference, or a design of a resumed study).
+
+        A reference or a complete design has run every bed; with ``stopped`` the design was
+        raced out after the beds of ``score.rows``. The pruner sees it at every decision point it
+        passed, as it did when it ran.
+        """
         entry = self.begin(score.candidate)
         by_seed = {int(r["seed"]): r for r in score.rows}
         while not entry.finished:
             seeds = self.next_seeds(entry)
+            if stopped and any(s not in by_seed for s in seeds):
+                self._study.tell(entry.trial, state=_state("PRUNED"))
+                return
             if any(s not in by_seed for s in seeds):
                 raise ValueError(f"{score.candidate.candidate_id} lacks beds {seeds} of the race")
             self.update(entry, Score(score.candidate, [by_seed[s] for s in seeds]), may_stop=False)
@@ -201,14 +212,20 @@ class Race:
             racing = [e for e in racing if not self.update(e, got[e.candidate.candidate_id])]
         return [Score(e.candidate, e.rows) for e in entries]
 
-    def summary(self, n_designs: int) -> str:
-        """One sentence: the rule, designs stopped and simulations saved."""
+    def summary(self, scores: Sequence[Score]) -> str:
+        """One sentence: the rule, designs stopped and simulations saved.
+
+        Counted from ``scores``, so a resumed study counts what earlier runs stopped too.
+        """
         if self.rule == "none":
             return "racing off: every design ran every bed."
-        full = n_designs * len(self.bed_seeds)
-        pct = 100.0 * self.n_saved / full if full else 0.0
-        return (f"racing ({self.rule}, first decision after {self.min_beds} beds): {self.n_stopped} of "
-                f"{n_designs} designs stopped early, {self.n_saved} of {full} simulations saved "
+        n = len(self.bed_seeds)
+        out = [s for s in scores if s.ok and len(s.rows) < n]
+        saved = sum(n - len(s.rows) for s in out)
+        full = len(scores) * n
+        pct = 100.0 * saved / full if full else 0.0
+        return (f"racing ({self.rule}, first decision after {self.min_beds} beds): {len(out)} of "
+                f"{len(scores)} designs stopped early, {saved} of {full} simulations saved "
                 f"({pct:.0f} %).")
 
 

@@ -198,8 +198,8 @@ def finish_study(study: Study) -> StudyResult:
     scores = study.scores
     n_beds = len(c.bed_seeds)
     # designs that ran every bed first: a raced-out design's mean is over fewer beds
-    ranked = sorted(scores, key=lambda s: (len(s.rows) < n_beds, s.loss, s.candidate.candidate_id))
-    racing = study.race.summary(len(scores)) if study.race.active else ""
+    ranked = sorted(scores, key=lambda s: (not s.ok, len(s.rows) < n_beds, s.loss, s.candidate.candidate_id))
+    racing = study.race.summary(scores) if study.race.active else ""
     best = [add_intervals(s.summary(objectives), s, study.references) for s in ranked[: c.top]]
     front_idx = pareto_front([s.objective_values(objectives) for s in scores])
     pareto = sorted((scores[i].summary(objectives) for i in front_idx), key=lambda d: d[objectives[0]])

@@ -93,8 +93,11 @@ def model_fits(folder: Path, rows) -> list[dict[str, Any]]:
 
     out = []
     for (label, g), rs in _groups(rows).items():
-        series = [s for s in (_series(folder, r) for r in rs if r.get("status") == "ok") if s is not None]
-        rec: dict[str, Any] = {"body": label, "gamma": g, "n": len(series)}
+        ok = [r for r in rs if r.get("status") == "ok"]
+        # a toppled run's series stops when it topples: fit the runs that shook to the end
+        series = [s for s in (_series(folder, r) for r in ok if not r.get("toppled")) if s is not None]
+        sink = float(np.mean([r["final_sink_mm"] for r in ok])) if ok else math.nan
+        rec: dict[str, Any] = {"body": label, "gamma": g, "n": len(series), "final_sink": sink}
         if series:
             t, m, _ = mean_band(series, "h_mm")
             try:
@@ -105,7 +108,7 @@ def model_fits(folder: Path, rows) -> list[dict[str, Any]]:
                 best = f0 if p == 0 else f1
                 rec.update(p=p, h_eq=best.h_eq, h_eq_lo=best.h_eq_lo, h_eq_hi=best.h_eq_hi, b=best.b,
                            b_lo=best.b_lo, b_hi=best.b_hi, r2_p0=f0.r2, r2_p1=f1.r2,
-                           final=float(m[-1]), resolved=resolved(best, float(m[-1])))
+                           resolved=resolved(best, float(m[-1])))
         out.append(rec)
     return out
 
@@ -135,7 +138,8 @@ def fits_table(fits) -> str:
                      f"{f['b']:.3g} [{f['b_lo']:.3g}, {f['b_hi']:.3g}]",
                      f"{f['r2_p0']:.3f}", f"{f['r2_p1']:.3f}",
                      "" if f["resolved"] else "h_eq not resolved: still sinking at the end"])
-    return _md(["body", "Γ", "beds", "better p (AIC)", "h_eq (mm) [95 % CI]", "b (mm/s) [95 % CI]",
+    return _md(["body", "Γ", "beds fitted (not toppled)", "better p (AIC)", "h_eq (mm) [95 % CI]",
+                "b (mm/s) [95 % CI]",
                 "R² p=0", "R² p=1", "note"], body)
 
 
@@ -145,10 +149,12 @@ def onset_fits(fits) -> list[dict[str, Any]]:
 
     out = []
     for label in BODY_ORDER:
-        fs = [f for f in fits if f["body"] == label and "p" in f]
-        for key in ("final", "h_eq"):
+        for key in ("final_sink", "h_eq"):
             rec: dict[str, Any] = {"body": label, "of": key}
-            use = [f for f in fs if key == "final" or f["resolved"]]
+            # the final sink of every Gamma (a flat h(t) below the onset is a 0 that fixes Gamma*);
+            # h_eq where the reduced model resolved it
+            use = [f for f in fits if f["body"] == label and math.isfinite(f["final_sink"])
+                   and (key == "final_sink" or ("p" in f and f["resolved"]))]
             try:
                 o = fit_onset([f["gamma"] for f in use], [f[key] for f in use])
             except (ValueError, RuntimeError) as exc:
@@ -164,7 +170,7 @@ def onset_table(onsets) -> str:
     """Markdown table of :func:`onset_fits`."""
     body = []
     for o in onsets:
-        what = "final mean sink" if o["of"] == "final" else "h_eq"
+        what = "final mean sink" if o["of"] == "final_sink" else "h_eq"
         if "alpha" not in o:
             body.append([o["body"], what, "–", "–", "–", f"no fit: {o['error']}"])
             continue

@@ -20,7 +20,8 @@ def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
     assert {int(r["seed"]) for r in held} == {7, 8}  # only held-out beds
     for key in [k for k in rows if k[1]]:
         r = rows[key]
-        mine = sorted(-x["reward"] for x in held if x["candidate_id"] == f"pick-{key[0]}-{key[1]}")
+        mine = sorted(-x["reward"] for x in held
+                      if x["candidate_id"] == f"pick-{key[0]}-{key[1]}-{r['pick'].split()[0]}")
         assert len(mine) == 2 and r["loss_mean"] == pytest.approx(sum(mine) / 2)
         assert r["vs_no_ring_beds"] == 2 and r["vs_no_ring_verdict"] in ("better", "worse", "not resolved")
     # racing never costs more simulations than no racing for the same method and proposals

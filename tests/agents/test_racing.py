@@ -46,6 +46,7 @@ def _race(rule, losses):
              for name, shift in losses.items()}
     ev = FakeEvaluator(table)
     scores = race.evaluate(ev, [Candidate(n, None) for n in losses])
+    race.scores = scores
     return race, {s.candidate.candidate_id: len(s.rows) for s in scores}, ev
 
 
@@ -55,7 +56,7 @@ def test_wilcoxon_stops_a_clearly_worse_design_and_keeps_a_better_one():
     assert beds == {"worse": 4, "better": 6, "same": 6}
     assert race.n_stopped == 1 and race.n_saved == 2
     assert ("worse", 4) not in ev.ran and ("worse", 5) not in ev.ran
-    assert "1 of 3 designs stopped early, 2 of 18 simulations saved" in race.summary(3)
+    assert "1 of 3 designs stopped early, 2 of 18 simulations saved" in race.summary(race.scores)
 
 
 def test_halving_keeps_only_the_best_third_past_the_first_beds():
@@ -117,3 +118,24 @@ def test_tpe_racing_prunes_and_counts(tiny):
     assert n_pruned == sum(len(s.rows) < 3 for s in res.scores) >= 1
     rows = ResultsStore(res.results_path).rows
     assert len(rows) == len({r["eval_id"] for r in rows}) == 6 + sum(len(s.rows) for s in res.scores)
+
+
+def test_tpe_racing_resume_keeps_the_beds_each_trial_raced(tiny, monkeypatch):
+    import optuna
+
+    import agents.evaluator as evaluator_module
+
+    kw = dict(bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
+    first = run_study(tiny("tpe", budget=3, **kw))
+    before = {s.candidate.candidate_id: len(s.rows) for s in first.scores}
+    calls = []
+    real = evaluator_module.evaluate_task
+    monkeypatch.setattr(evaluator_module, "evaluate_task",
+                        lambda task: calls.append(task["eval_id"]) or real(task))
+    resumed = run_study(tiny("tpe", budget=4, **kw))
+    after = {s.candidate.candidate_id: len(s.rows) for s in resumed.scores}
+    assert {k: after[k] for k in before} == before  # earlier trials keep the beds they raced
+    assert all(c.startswith("tpe-t0003/") for c in calls)  # only the new trial ran
+    storage = f"sqlite:///{(resumed.out_dir / 'optuna.db').resolve()}"
+    trials = optuna.load_study(study_name="tpe", storage=storage).get_trials()
+    assert [t.user_attrs["race_beds"] for t in trials] == [after[f"tpe-t{t.number:04d}"] for t in trials]
