@@ -86,6 +86,34 @@ def outcome_table(rows) -> str:
                 "max abs tilt (deg)"], body)
 
 
+PAIRS = (("Ring", "No-ring"), ("No-ring tall", "Ring AR1"))
+"""(a, b) body pairs compared on shared beds: the foundation pair and the aspect-ratio pair."""
+
+
+def pair_table(rows, pairs=PAIRS) -> str:
+    """Per pair and Gamma: a - b on the same beds, mean [95 % t-interval], for sink and tilts."""
+    from .stats import fmt_interval, paired_difference
+
+    groups = _groups(rows)
+    body = []
+    for a, b in pairs:
+        for g in sorted({k[1] for k in groups}):
+            ra = {int(r["seed"]): r for r in groups.get((a, g), []) if r.get("status") == "ok"}
+            rb = {int(r["seed"]): r for r in groups.get((b, g), []) if r.get("status") == "ok"}
+            if not (ra and rb):
+                continue
+            row: list[Any] = [f"{a} − {b}", f"{g:g}"]
+            for key, f in (("final_sink_mm", float), ("final_tilt_deg", abs), ("max_tilt_deg", abs)):
+                m, lo, hi, n = paired_difference({s: f(r[key]) for s, r in ra.items()},
+                                                 {s: f(r[key]) for s, r in rb.items()})
+                mark = "" if math.isnan(lo) or lo <= 0 <= hi else " *"
+                row.append(fmt_interval(m, lo, hi) + mark)
+            row.insert(2, n)
+            body.append(row)
+    return _md(["pair", "Γ", "shared beds", "final sink (mm)", "abs final tilt (deg)", "max abs tilt (deg)"],
+               body)
+
+
 def model_fits(folder: Path, rows) -> list[dict[str, Any]]:
     """The reduced model fitted to each (body, Gamma) mean h(t): both p, the better one, h_eq, b."""
     from shake_env.plots import mean_band
@@ -143,17 +171,21 @@ def fits_table(fits) -> str:
                 "R² p=0", "R² p=1", "note"], body)
 
 
-def onset_fits(fits) -> list[dict[str, Any]]:
-    """Per body: h = alpha (Gamma - Gamma*) fitted to the final mean sink and to h_eq over Gamma."""
+def onset_fits(fits, gamma_max: float = math.inf) -> list[dict[str, Any]]:
+    """Per body: h = alpha (Gamma - Gamma*) fitted to the final mean sink and to h_eq.
+
+    Only the Gamma values up to ``gamma_max`` enter the fit.
+    """
     from shake_env.sinkmodel import fit_onset
 
     out = []
     for label in BODY_ORDER:
         for key in ("final_sink", "h_eq"):
-            rec: dict[str, Any] = {"body": label, "of": key}
+            rec: dict[str, Any] = {"body": label, "of": key, "gamma_max": gamma_max}
             # the final sink of every Gamma (a flat h(t) below the onset is a 0 that fixes Gamma*);
             # h_eq where the reduced model resolved it
             use = [f for f in fits if f["body"] == label and math.isfinite(f["final_sink"])
+                   and f["gamma"] <= gamma_max + 1e-9
                    and (key == "final_sink" or ("p" in f and f["resolved"]))]
             try:
                 o = fit_onset([f["gamma"] for f in use], [f[key] for f in use])
@@ -171,6 +203,7 @@ def onset_table(onsets) -> str:
     body = []
     for o in onsets:
         what = "final mean sink" if o["of"] == "final_sink" else "h_eq"
+        what += "" if math.isinf(o["gamma_max"]) else f", Γ ≤ {o['gamma_max']:g}"
         if "alpha" not in o:
             body.append([o["body"], what, "–", "–", "–", f"no fit: {o['error']}"])
             continue
@@ -278,6 +311,7 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
                                            "(40 x 44.5 mm); mean ± 1σ over seeds"))
     fits = model_fits(campaign, rows)
     onsets = onset_fits(fits)
+    rising = onset_fits(fits, gamma_max=1.0)
     written.append(plot_fits(fits, onsets, figs))
     gammas = sorted({float(r["gamma"]) for r in rows})
     seeds = sorted({int(r["seed"]) for r in rows})
@@ -308,6 +342,10 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
         "80 deg or the building at a side wall) stops there; its final values are those at the stop.\n",
         outcome_table(rows),
         "\n![final sink and max tilt vs Gamma](study/sink_tilt_vs_gamma.png)\n",
+        "### Paired on shared beds\n",
+        "Difference a − b on the same beds, mean [95 % t-interval]; * where the interval excludes 0. "
+        "Ring − No-ring is the foundation effect; No-ring tall − Ring AR1 the aspect-ratio pair.\n",
+        pair_table(rows), "",
         "### The aspect-ratio pair\n",
         "![aspect-ratio pair](study/aspect_ratio_pair.png)\n",
         "### h(t) and θ(t) per Γ, with the reduced model\n",
@@ -322,8 +360,8 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
         "covariance); the better p by AIC.\n",
         fits_table(fits), "",
         "Across Γ, per body: h = α (Γ − Γ*) above the onset, 0 below (`shake_env.sinkmodel.fit_onset`), "
-        "fitted to the final mean sink and to h_eq.\n",
-        onset_table(onsets),
+        "fitted to the final mean sink and to h_eq, over every Γ and over Γ ≤ 1 only.\n",
+        onset_table(onsets + rising),
         "\n![h_eq and b vs Gamma](study/model_vs_gamma.png)\n",
     ]
     if long_rows:
