@@ -188,10 +188,10 @@ def _coarser(name: str, steps_per_contact: int) -> Any:
     from shake_env.bed_cache import BED_FROM
 
     fast = dem.get_preset("fast")
-    p = fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
-                     trades="see agents.ladder", **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
-    p.extra[BED_FROM] = fast
-    return p
+    # a new extra dict: Preset.replace shares the original's, and fast must not name itself
+    return fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
+                        trades="see agents.ladder", extra={**fast.extra, BED_FROM: fast},
+                        **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
 
 
 def runs() -> dict[str, Run]:

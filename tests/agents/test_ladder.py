@@ -87,6 +87,7 @@ def test_ladder_runs_and_designs_are_as_documented():
         assert p.solver.dt == pytest.approx(factor * fast.solver.dt, rel=1e-12)
         assert p.contact == fast.contact and p.bed == fast.bed and p.shake == fast.shake
         assert p.extra["bed_from"] == fast and runs[name].duration == 1.0
+    assert "bed_from" not in fast.extra  # building the ladder leaves the fast preset alone
     assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
     assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset
     assert runs["spec-bed-areal"].density_ratio == 2.5
