@@ -40,7 +40,7 @@ def _rows(folder: Path) -> list[dict[str, Any]]:
     path = folder / "results.csv"
     if not path.exists():
         raise ValueError(f"{folder}: no results.csv (run examples/campaign.py --out {folder} first)")
-    return [r for r in ResultsStore(path).rows]
+    return list(ResultsStore(path).rows)
 
 
 def _series(folder: Path, row: dict[str, Any]) -> dict[str, np.ndarray] | None:
@@ -90,10 +90,26 @@ PAIRS = (("Ring", "No-ring"), ("No-ring tall", "Ring AR1"))
 """(a, b) body pairs compared on shared beds: the foundation pair and the aspect-ratio pair."""
 
 
-def pair_table(rows, pairs=PAIRS) -> str:
-    """Per pair and Gamma: a - b on the same beds, mean [95 % t-interval], for sink and tilts."""
+def _paired_cell(a: dict[int, float], b: dict[int, float]) -> tuple[str, int]:
+    """``a - b`` over the shared beds, and the number of shared beds.
+
+    The text is ``mean [lo, hi]`` (95 % t-interval), with `` *`` when the interval excludes 0.
+    """
     from .stats import fmt_interval, paired_difference
 
+    m, lo, hi, n = paired_difference(a, b)
+    mark = "" if math.isnan(lo) or lo <= 0 <= hi else " *"
+    return fmt_interval(m, lo, hi) + mark, n
+
+
+def _reading_times(runs, times) -> list[float]:
+    """``times`` within the shaking time of the runs that did not topple, and that time itself."""
+    end = max((float(r["shake_time_s"]) for r in runs if not r.get("toppled")), default=max(times))
+    return sorted({*(t for t in times if t <= end + 1e-9), round(end, 3)})
+
+
+def pair_table(rows, pairs=PAIRS) -> str:
+    """Per pair and Gamma: a - b on the same beds, mean [95 % t-interval], for sink and tilts."""
     groups = _groups(rows)
     body = []
     for a, b in pairs:
@@ -104,10 +120,9 @@ def pair_table(rows, pairs=PAIRS) -> str:
                 continue
             row: list[Any] = [f"{a} − {b}", f"{g:g}"]
             for key, f in (("final_sink_mm", float), ("final_tilt_deg", abs), ("max_tilt_deg", abs)):
-                m, lo, hi, n = paired_difference({s: f(r[key]) for s, r in ra.items()},
-                                                 {s: f(r[key]) for s, r in rb.items()})
-                mark = "" if math.isnan(lo) or lo <= 0 <= hi else " *"
-                row.append(fmt_interval(m, lo, hi) + mark)
+                cell, n = _paired_cell({s: f(r[key]) for s, r in ra.items()},
+                                       {s: f(r[key]) for s, r in rb.items()})
+                row.append(cell)
             row.insert(2, n)
             body.append(row)
     return _md(["pair", "Γ", "shared beds", "final sink (mm)", "abs final tilt (deg)", "max abs tilt (deg)"],
@@ -265,8 +280,7 @@ def long_table(folder: Path, rows, times=(1.0, 2.0, 4.0, 8.0)) -> str:
     for (label, g), rs in _groups(rows).items():
         ok = [(r, _series(folder, r)) for r in rs if r.get("status") == "ok"]
         ok = [(r, s) for r, s in ok if s is not None]
-        end = max((float(r["shake_time_s"]) for r, _ in ok if not r.get("toppled")), default=max(times))
-        for t in sorted({*(t for t in times if t <= end + 1e-9), round(end, 3)}):
+        for t in _reading_times([r for r, _ in ok], times):
             vals = []
             for r, s in ok:
                 try:
@@ -286,7 +300,6 @@ def long_table(folder: Path, rows, times=(1.0, 2.0, 4.0, 8.0)) -> str:
 def long_pair_table(folder: Path, rows, pair=("Ring", "No-ring"), times=(1.0, 2.0, 4.0, 8.0)) -> str:
     """The long subset: ``a - b`` on shared beds at each reading time (mean [95 % t-CI])."""
     from .ladder_report import rung_values
-    from .stats import fmt_interval, paired_difference
 
     groups = _groups(rows)
     body = []
@@ -297,17 +310,14 @@ def long_pair_table(folder: Path, rows, pair=("Ring", "No-ring"), times=(1.0, 2.
                           if r.get("status") == "ok"})
         if not all(sides):
             continue
-        end = max(float(r["shake_time_s"]) for side in sides for r, _ in side.values()
-                  if not r.get("toppled"))
-        for t in sorted({*(t for t in times if t <= end + 1e-9), round(end, 3)}):
+        for t in _reading_times([r for side in sides for r, _ in side.values()], times):
             vals = [{s: rung_values(r, ser, t) for s, (r, ser) in side.items() if ser is not None}
                     for side in sides]
             row: list[Any] = [f"{pair[0]} − {pair[1]}", f"{g:g}", f"{t:g}"]
             for key in ("sink", "abs_final_tilt", "max_tilt"):
-                m, lo, hi, n = paired_difference({s: v[key] for s, v in vals[0].items()},
-                                                 {s: v[key] for s, v in vals[1].items()})
-                mark = "" if math.isnan(lo) or lo <= 0 <= hi else " *"
-                row.append(fmt_interval(m, lo, hi) + mark)
+                cell, n = _paired_cell({s: v[key] for s, v in vals[0].items()},
+                                       {s: v[key] for s, v in vals[1].items()})
+                row.append(cell)
             row.insert(3, n)
             body.append(row)
     heads = ["pair", "Γ", "read at (s)", "shared beds", "sink (mm)", "abs tilt (deg)", "max abs tilt (deg)"]

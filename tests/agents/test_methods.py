@@ -3,10 +3,10 @@
 from __future__ import annotations
 
 import math
-import shutil
 
 import numpy as np
 import pytest
+from study_helpers import interrupted_copy, record_evaluations
 
 from agents import run_study
 from agents.common import ResultsStore
@@ -68,17 +68,10 @@ def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
 
 
 def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeypatch, tmp_path):
-    import agents.evaluator as common  # the evaluator's module holds the task it submits
-
     full = run_study(tiny("cma", budget=4, popsize=2, out=str(tmp_path / "full")))
     # an interrupted study: the same folder with the last finished simulation lost
-    part = tmp_path / "part"
-    shutil.copytree(full.out_dir, part)
-    lines = (part / "results.csv").read_text().splitlines(keepends=True)
-    (part / "results.csv").write_text("".join(lines[:-1]))
-    calls = []
-    real = common.evaluate_task
-    monkeypatch.setattr(common, "evaluate_task", lambda task: calls.append(task["eval_id"]) or real(task))
+    part = interrupted_copy(full.out_dir, tmp_path / "part")
+    calls = record_evaluations(monkeypatch)
     resumed = run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
     assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
     a = [s.candidate.action for s in full.scores]
@@ -93,16 +86,12 @@ def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeyp
 def test_optuna_resume_reevaluates_interrupted_trial_and_extends(tiny, monkeypatch):
     import optuna
 
-    import agents.evaluator as common  # the evaluator's module holds the task it submits
-
     first = run_study(tiny("tpe", budget=2))
     storage = f"sqlite:///{(first.out_dir / 'optuna.db').resolve()}"
     ostudy = optuna.load_study(study_name="tpe", storage=storage)
     dists = {f"a{i}": optuna.distributions.FloatDistribution(-1.0, 1.0) for i in range(5)}
     stale = ostudy.ask(dists)  # a trial an interrupt left RUNNING, its simulation never stored
-    calls = []
-    real = common.evaluate_task
-    monkeypatch.setattr(common, "evaluate_task", lambda task: calls.append(task["eval_id"]) or real(task))
+    calls = record_evaluations(monkeypatch)
     resumed = run_study(tiny("tpe", budget=3))
     assert calls == [f"tpe-t{stale.number:04d}/s0"]  # the stale trial ran under its own number, nothing else
     states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]

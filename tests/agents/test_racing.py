@@ -3,10 +3,9 @@ raced study resumes without losing or repeating a simulation."""
 
 from __future__ import annotations
 
-import shutil
-
 import numpy as np
 import pytest
+from study_helpers import interrupted_copy, record_evaluations
 
 from agents import StudyConfig, run_study
 from agents.racing import Race
@@ -80,8 +79,6 @@ def test_racing_settings_are_checked():
 
 
 def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_path):
-    import agents.evaluator as evaluator_module
-
     kw = dict(budget=4, popsize=4, bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
     full = run_study(tiny("cma", out=str(tmp_path / "full"), **kw))
     n_rows = len(ResultsStore(full.results_path).rows)
@@ -92,14 +89,8 @@ def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_
     # the best row ran every bed
     assert full.best[0]["n_seeds"] == 3
     # interrupted: the last stored simulation is lost
-    part = tmp_path / "part"
-    shutil.copytree(full.out_dir, part)
-    lines = (part / "results.csv").read_text().splitlines(keepends=True)
-    (part / "results.csv").write_text("".join(lines[:-1]))
-    calls = []
-    real = evaluator_module.evaluate_task
-    monkeypatch.setattr(evaluator_module, "evaluate_task",
-                        lambda task: calls.append(task["eval_id"]) or real(task))
+    part = interrupted_copy(full.out_dir, tmp_path / "part")
+    calls = record_evaluations(monkeypatch)
     resumed = run_study(tiny("cma", out=str(part), **kw))
     assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
     assert {s.candidate.candidate_id: len(s.rows) for s in resumed.scores} == beds  # same decisions
@@ -123,15 +114,10 @@ def test_tpe_racing_prunes_and_counts(tiny):
 def test_tpe_racing_resume_keeps_the_beds_each_trial_raced(tiny, monkeypatch):
     import optuna
 
-    import agents.evaluator as evaluator_module
-
     kw = dict(bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
     first = run_study(tiny("tpe", budget=3, **kw))
     before = {s.candidate.candidate_id: len(s.rows) for s in first.scores}
-    calls = []
-    real = evaluator_module.evaluate_task
-    monkeypatch.setattr(evaluator_module, "evaluate_task",
-                        lambda task: calls.append(task["eval_id"]) or real(task))
+    calls = record_evaluations(monkeypatch)
     resumed = run_study(tiny("tpe", budget=4, **kw))
     after = {s.candidate.candidate_id: len(s.rows) for s in resumed.scores}
     assert {k: after[k] for k in before} == before  # earlier trials keep the beds they raced
