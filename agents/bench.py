@@ -37,7 +37,7 @@ HELD_OUT = (100, 101, 102, 103, 104, 105)
 class BenchConfig:
     """The method comparison. Every field has a flag of ``python -m agents.bench``."""
 
-    preset: str = "fast"
+    preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
     """DEM preset"""
     scenario: str = "study-gamma-1.0"
     """named scenario"""
@@ -197,7 +197,7 @@ def main(argv: list[str] | None = None) -> int:
         return tuple(x.strip() for x in text.split(",") if x.strip())
 
     p = argparse.ArgumentParser(prog="python -m agents.bench", description=__doc__.splitlines()[0])
-    p.add_argument("--preset", default="fast")
+    p.add_argument("--preset", default=BenchConfig.preset, help="DEM preset (default fast-dt25)")
     p.add_argument("--scenario", default="study-gamma-1.0")
     p.add_argument("--methods", type=names, default=BENCH_METHODS,
                    help="comma list (default random,tpe,cma,gp)")

@@ -37,8 +37,9 @@ class StudyConfig:
 
     method: str = "cma"
     """optimiser: cma, tpe, gp, nsga2, random or grid"""
-    preset: str = "fast"
-    """DEM preset passed to ``shake_env.evaluate`` (``shake_env.PRESETS``: fast, tiny, strict, paper)"""
+    preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
+    """DEM preset passed to ``shake_env.evaluate`` (a name of ``shake_env.PRESETS``; default
+    ``shake_env.DEFAULT_PRESET``, fast-dt25)"""
     scenario: str = "study-gamma-1.0"
     """named scenario of ``shake_env.SCENARIOS``"""
     budget: int = 24

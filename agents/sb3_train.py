@@ -45,7 +45,7 @@ class TrainConfig:
 
     algo: str = "ppo"
     """ppo or sac"""
-    preset: str = "fast"
+    preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
     """DEM preset of the environment"""
     scenario: str = "study-gamma-1.0"
     """scenario of the environment (a distribution makes the observation a context)"""

@@ -2,7 +2,9 @@
 
 - ``paper``: SPEC sections 2-5 exactly. k_n = 1.2e7 N/m, dt = t_c/50 ~ 2.7e-8 s, 4000 grains
   in a 30 cm box, 8 s of shaking: ~3e8 steps, for big machines.
-- ``fast``: the default for design search (one evaluation <= 60 s here).
+- ``fast``: the fidelity reference of design search (one evaluation ~35 s here).
+- ``fast-dt25``: ``fast`` at dt = t_c/25, on ``fast``'s beds re-settled: the default for design
+  search (one evaluation ~18 s here), backed by the fidelity ladder's ``dt-25`` rung.
 - ``tiny``: tests and smoke runs (one evaluation <= 5 s here after compilation).
 - ``strict``: the ``fast`` bed and shaking at the stiffness that keeps the largest overlap
   below 1 % of r_min at Gamma = 1.5 (measured), for checking ``fast``'s results.
@@ -10,8 +12,8 @@
 Softer presets keep the contact law's form and every dimensionless ratio the study fixes:
 k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3, the restitution coefficient of every pair
 (gamma_n rescaled with sqrt(k_n), :func:`dem.params.rescale_damping`), dt = t_c/50, the
-grain size distribution and density. What they change is written in each preset's
-``trades`` and measured by ``python -m dem.bench --presets``.
+grain size distribution and density (``fast-dt25`` also doubles dt, see its ``trades``).
+What they change is written in each preset's ``trades`` and measured by ``python -m dem.bench --presets``.
 """
 
 from __future__ import annotations
@@ -81,7 +83,27 @@ STRICT = make_preset(
            "fast, one evaluation 431 s against 33 s. The overlap guard is 10 % of r_min",
     max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
 
-PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, TINY, STRICT)}
+SEARCH_STEPS_PER_CONTACT = 25
+"""Time steps per contact time of the design-search preset (the study's 50, halved)."""
+
+FAST_DT25 = FAST.replace(
+    name="fast-dt25",
+    description="Default for design search: the fast preset (kn = 1.2e4 N/m, 1000 grains, 12 cm "
+                "box, 1 s) at dt = t_c/25 = 1.7e-6 s instead of t_c/50, on fast's beds re-settled "
+                "at the coarser step (bed seed s of fast-dt25 is fast's bed s).",
+    trades="everything fast trades, and half of the study's steps per contact: dt = t_c/25. The "
+           "binary collision law stays within 0.54 % (restitution) and 0.37 % (contact time) of "
+           "the textbook one (tests/dem/test_collisions.py). On the fidelity ladder (rung dt-25 "
+           "against fast, 8 designs x 6 shared beds, docs/fidelity.md) the designs keep their "
+           "order and every interval overlaps fast's, at Gamma = 1 (tau 0.79 [0.50, 1.00], 11 of 11 "
+           "significant pairs kept) and Gamma = 1.5 (see docs/fidelity.md); Gamma = 0.5 is not run. "
+           "One evaluation ~18 s against ~35 s",
+    extra={"bed_from": FAST},
+    **{"solver.dt": FAST.solver.dt * 50.0 / SEARCH_STEPS_PER_CONTACT})
+"""``fast`` at twice the time step; ``extra["bed_from"]`` (read by shake_env's bed cache) makes
+its bed of seed s fast's bed s re-settled, so the two presets compare on the same grains."""
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, TINY, STRICT)}
 
 
 def get_preset(name: str) -> Preset:

@@ -9,6 +9,7 @@ Resumable: run the same command again and it skips what is done.
 import argparse
 import os
 
+import shake_env
 from agents import StudyConfig, run_study
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
@@ -16,7 +17,7 @@ SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else "fast")
+    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else shake_env.DEFAULT_PRESET)
     parser.add_argument("--scenario", default="study-gamma-1.0")
     parser.add_argument("--budget", type=int, default=2 if SMOKE_TEST else 16, help="designs")
     parser.add_argument("--popsize", type=int, default=2 if SMOKE_TEST else None)

@@ -9,6 +9,7 @@ import os
 
 import numpy as np
 
+import shake_env
 from shake_env import Design, evaluate
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
@@ -18,7 +19,7 @@ BODIES = {"No-ring": Design.no_ring, "Ring": Design.ring, "Ring AR1": Design.rin
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else "fast")
+    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else shake_env.DEFAULT_PRESET)
     parser.add_argument("--gamma", type=float, default=1.0, help="Gamma = A (2 pi f)^2 / g")
     parser.add_argument("--seeds", type=int, nargs="+", default=[0] if SMOKE_TEST else [0, 1, 2])
     parser.add_argument("--cache-dir", default=None, help="settled-bed cache folder")

@@ -7,6 +7,7 @@
 import argparse
 import os
 
+import shake_env
 from agents.sb3_train import TrainConfig, evaluate_policy, load_model, train
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
@@ -14,7 +15,7 @@ SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else "fast")
+    parser.add_argument("--preset", default="tiny" if SMOKE_TEST else shake_env.DEFAULT_PRESET)
     parser.add_argument("--scenario", default="study-gamma-1.0")
     parser.add_argument("--timesteps", type=int, default=4 if SMOKE_TEST else 128)
     parser.add_argument("--n-envs", type=int, default=1 if SMOKE_TEST else None)

@@ -13,7 +13,7 @@ import dem
 
 from . import bed_cache
 from .design import ActionSpace, Design, default_aspect_ratio_range
-from .evaluate import TOPPLE_DEG, Result, resolve_preset, run_evaluation
+from .evaluate import DEFAULT_PRESET, TOPPLE_DEG, Result, resolve_preset, run_evaluation
 from .params_check import check_number
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
@@ -113,12 +113,14 @@ class FoundationDesignEnv(gym.Env):
     ## Arguments
 
     ```python
-    gym.make("shake_env/FoundationDesign-v0", scenario="study-gamma-1.0", preset="fast",
+    gym.make("shake_env/FoundationDesign-v0", scenario="study-gamma-1.0", preset="fast-dt25",
              n_legs=None, width_mm=40.0, bed_seeds=6, reward_mode="scalar", render_mode=None)
     ```
 
     - ``scenario``: name, :class:`Scenario` or a sequence of them (drawn uniformly).
-    - ``preset``: "fast" (default), "tiny", "strict", "paper" or a :class:`dem.Preset`.
+    - ``preset``: a name of :data:`dem.PRESETS` (default "fast-dt25", :data:`shake_env.DEFAULT_PRESET`:
+      ``fast`` at twice its time step, checked against it on the fidelity ladder) or a
+      :class:`dem.Preset`.
     - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
     - ``width_mm``, ``aspect_ratio_range``, ``leg_height_range_mm``, ``leg_width_range_mm``,
       ``leg_inset_range_mm``: the design ranges (checked so every action is valid);
@@ -149,7 +151,8 @@ class FoundationDesignEnv(gym.Env):
     metadata: ClassVar[dict[str, Any]] = {"render_modes": ["rgb_array", "rerun"], "render_fps": 4}
 
     def __init__(self, scenario: str | Scenario | Sequence[str | Scenario] = "study-gamma-1.0",
-                 preset: str | dem.Preset = "fast", *, n_legs: int | None = None, width_mm: float = 40.0,
+                 preset: str | dem.Preset = DEFAULT_PRESET, *, n_legs: int | None = None,
+                 width_mm: float = 40.0,
                  aspect_ratio_range: tuple[float, float] | None = None,
                  leg_height_range_mm: tuple[float, float] = (0.0, 10.0),
                  leg_width_range_mm: tuple[float, float] = (1.0, 5.0),

@@ -132,6 +132,11 @@ def resolve_preset(preset: str | dem.Preset) -> dem.Preset:
     return dem.get_preset(preset)
 
 
+DEFAULT_PRESET = "fast-dt25"
+"""The preset taken when none is named: ``fast`` at dt = t_c/25 on ``fast``'s beds (docs/fidelity.md,
+rung ``dt-25``: the designs' order and every interval as on ``fast`` at Gamma = 1 and 1.5, in half
+the time). ``fast`` (t_c/50, the study's step) is the reference it was checked against."""
+
 TOPPLE_DEG: float | None = 80.0
 """Default toppling angle of :func:`evaluate` and the env, degrees. On the fidelity ladder
 (docs/fidelity.md: 146 evaluations at Gamma = 1, up to 4 s) buildings came back by more than 10
@@ -193,7 +198,8 @@ def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None,
 
 
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
-             preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
+             preset: str | dem.Preset = DEFAULT_PRESET, *, cache_dir=None,
+             recorder: Recorder | None = None,
              sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
              scenario_rng: np.random.Generator | None = None,
              topple_deg: float | None = TOPPLE_DEG) -> Result:
@@ -205,7 +211,8 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             scenario with ranges or lists is resolved with ``scenario_rng`` (default
             ``numpy.random.default_rng(seed)``).
         seed: bed seed (>= 0): which settled bed of the preset.
-        preset: "fast" (default), "tiny", "strict", "paper" or a :class:`dem.Preset`.
+        preset: a name of :data:`dem.PRESETS` (default :data:`DEFAULT_PRESET`, "fast-dt25") or
+            a :class:`dem.Preset`.
         cache_dir: settled-bed cache folder (default ``$SHAKE_ENV_CACHE`` or
             ``~/.cache/shake_env/beds``).
         recorder: optional recorder (see :class:`Recorder`), e.g. ``shake_env.viz.RerunRecorder``.
@@ -238,7 +245,8 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
 
 
 def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
-                   preset: str | dem.Preset = "fast", *, cache_dir=None, recorder: Recorder | None = None,
+                   preset: str | dem.Preset = DEFAULT_PRESET, *, cache_dir=None,
+                   recorder: Recorder | None = None,
                    sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
                    scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG
                    ) -> tuple[Result, dem.Simulation]:

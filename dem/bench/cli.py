@@ -69,8 +69,8 @@ def main(argv: list[str] | None = None) -> int:
                     help="grain counts for --scaling")
     ap.add_argument("--workers", type=_int_list, default=None,
                     help="e.g. 1,2: evaluations/hour with spawn workers")
-    ap.add_argument("--workers-preset", default="tiny", choices=sorted(PRESETS),
-                    help="preset for --workers")
+    ap.add_argument("--workers-preset", type=_preset_list, default=["tiny"],
+                    help="comma-separated presets for --workers, timed alternately (default tiny)")
     ap.add_argument("--evals-per-worker", type=_positive_int, default=2,
                     help="evaluations per worker for --workers")
     ap.add_argument("--peer", choices=["lammps"], default=None, help="side-by-side with LAMMPS")

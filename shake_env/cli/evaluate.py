@@ -7,6 +7,7 @@ import json
 import sys
 from pathlib import Path
 
+from ..evaluate import DEFAULT_PRESET
 from ._common import parse_seeds
 
 DESIGNS = ("no-ring", "ring", "ring-ar1", "no-ring-tall", "custom")
@@ -51,7 +52,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r = p.add_argument_group("run")
     r.add_argument("--seed", type=parse_seeds, default=[0],
                    help="bed seed(s): N, LO-HI (inclusive) or a comma list")
-    r.add_argument("--preset", default="fast", help="dem preset: fast (default), tiny, strict, paper")
+    r.add_argument("--preset", default=DEFAULT_PRESET,
+                   help="DEM preset, a name of dem.PRESETS (default fast-dt25)")
     r.add_argument("--cache-dir", default=None,
                    help="settled-bed cache (default $SHAKE_ENV_CACHE or ~/.cache/shake_env/beds)")
     r.add_argument("--sample-rate", type=float, default=50.0, help="h(t), theta(t) sampling rate, Hz")

@@ -11,6 +11,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from ..evaluate import DEFAULT_PRESET
+
 
 def seed_list(text: str) -> tuple[int, ...]:
     """Parse "0-5", "0,2,4" or "3" into a tuple of non-negative ints."""
@@ -31,7 +33,8 @@ def seed_list(text: str) -> tuple[int, ...]:
 
 def add_common(p: argparse.ArgumentParser) -> None:
     """Options shared by ``optimize`` and ``train``."""
-    p.add_argument("--preset", default="fast", help="DEM preset: fast (default), tiny, strict, paper")
+    p.add_argument("--preset", default=DEFAULT_PRESET,
+                   help="DEM preset, a name of dem.PRESETS (default fast-dt25)")
     p.add_argument("--scenario", default="study-gamma-1.0",
                    help="named scenario (default study-gamma-1.0: sinusoid, Gamma = 1, 5 Hz)")
     p.add_argument("--workers", type=int, default=None,

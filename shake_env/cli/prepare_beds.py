@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import time
 
+from ..evaluate import DEFAULT_PRESET
 from ._common import parse_seeds
 
 
@@ -15,7 +16,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="Deposit and settle the beds of a preset, one per seed, into the settled-bed "
                     "cache, so that later evaluations only load them. Files already cached and "
                     "verified (SHA-256) are skipped; corrupt ones are rebuilt.")
-    p.add_argument("--preset", default="fast", help="dem preset: fast (default), tiny, strict, paper")
+    p.add_argument("--preset", default=DEFAULT_PRESET,
+                   help="DEM preset, a name of dem.PRESETS (default fast-dt25)")
     p.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-5"),
                    help="bed seeds: N, LO-HI (inclusive) or a comma list (default 0-5)")
     p.add_argument("--cache-dir", default=None,

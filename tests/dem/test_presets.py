@@ -3,17 +3,21 @@
 Contract (SPEC sections 3 and 8): softer presets keep the contact law's form and every
 dimensionless ratio: k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3 for grains and walls,
 the restitution coefficient of every pair (the study's gamma_n = 12 1/s at 1.2e7 N/m,
-rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff, and the
-grain size distribution and density.
+rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff (``fast-dt25``:
+t_c/25), and the grain size distribution and density.
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import pytest
 
 import dem
 
 PAPER = dem.get_preset("paper")
+STEPS_PER_CONTACT = {"fast-dt25": 25}
+"""Presets whose dt is not the study's t_c/50 (each says so in its ``trades``)."""
 
 
 @pytest.mark.parametrize("name", sorted(dem.PRESETS))
@@ -29,8 +33,19 @@ def test_preset_keeps_the_studys_ratios(name):
         e_study = dem.restitution(1.2e7, m, 12.0)
         assert dem.restitution(c.kn, m, c.gamma_n) == pytest.approx(e_study, rel=1e-12)
     tc = dem.contact_time(c.kn, dem.smallest_m_eff(b), c.gamma_n, "study")
-    assert p.solver.dt == pytest.approx(tc / 50.0, rel=1e-12)
+    assert p.solver.dt == pytest.approx(tc / STEPS_PER_CONTACT.get(name, 50), rel=1e-12)
     assert p.description and p.trades
+
+
+def test_fast_dt25_is_fast_at_twice_the_step_on_fasts_beds():
+    fast, coarse = dem.get_preset("fast"), dem.get_preset("fast-dt25")
+    assert coarse.solver.dt == pytest.approx(2.0 * fast.solver.dt, rel=1e-12)
+    same = ("contact", "bed", "shake", "ke_threshold", "settle_max_time", "body_settle_max_time",
+            "settle_check_interval")
+    assert all(getattr(coarse, f) == getattr(fast, f) for f in same)
+    assert dataclasses.replace(coarse.solver, dt=fast.solver.dt) == fast.solver
+    assert coarse.extra["bed_from"] is fast and "bed_from" not in fast.extra
+    assert "t_c/25" in coarse.trades
 
 
 def test_paper_is_the_study():

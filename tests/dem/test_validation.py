@@ -107,3 +107,13 @@ def test_advance_arguments():
         sim.advance(10, callback=lambda s: None)
     with pytest.raises(ValueError, match="unknown preset 'nope'"):
         dem.get_preset("nope")
+
+
+def test_bench_preset_lists_name_the_bad_preset(capsys):
+    from dem.bench import cli
+
+    for flag in ("--eval-presets", "--workers-preset"):
+        with pytest.raises(SystemExit):
+            cli.main([flag, "fast,nope"])
+        err = capsys.readouterr().err
+        assert flag in err and "unknown preset 'nope'" in err

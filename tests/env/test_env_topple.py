@@ -121,3 +121,22 @@ def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
     assert ActionSpace.for_preset("a-custom-preset").aspect_ratio == (0.5, 2.0)
     with pytest.raises(ValueError, match="topple_deg"):
         gym.make("shake_env/FoundationDesign-v0", preset="tiny", topple_deg=120.0)
+
+
+def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
+    """Every design-search entry point takes ``shake_env.DEFAULT_PRESET`` when none is named."""
+    import inspect
+
+    import shake_env
+    from agents.bench import BenchConfig
+    from agents.config import StudyConfig
+    from agents.sb3_train import TrainConfig
+    from shake_env.design import PRESET_ASPECT_RATIO
+    from shake_env.env import FoundationDesignEnv
+
+    default = shake_env.DEFAULT_PRESET
+    assert default in shake_env.PRESETS and default in PRESET_ASPECT_RATIO
+    assert inspect.signature(evaluate).parameters["preset"].default == default
+    assert inspect.signature(FoundationDesignEnv).parameters["preset"].default == default
+    assert StudyConfig().preset == TrainConfig().preset == BenchConfig().preset == default
+    assert bed_cache.bed_base(shake_env.get_preset(default)) is shake_env.get_preset("fast")
