@@ -42,7 +42,8 @@ PAPER = make_preset(
 FAST = make_preset(
     "fast", 1.2e4, BedParams(1000, 1.0e-3, 1.5e-3, 1050.0, 0.12, 0.11),
     ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
-    description="Default for design search: kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
+    description="Reference for design search (fast-dt25, the default, is it at twice the step): "
+                "kn = 1.2e4 N/m (1000x softer, dt = t_c/50 = "
                 "8.5e-7 s), 1000 grains in a 12 cm box (bed ~5 cm deep), 1 s (5 periods).",
     trades="kn 1000x softer: overlaps are ~0.5% of r_min typically but reach 2-3% (99th "
            "percentile) and 8-12% (largest: impacts of grains splashed at 2-4 m/s on grains, "
@@ -95,8 +96,11 @@ FAST_DT25 = FAST.replace(
            "binary collision law stays within 0.54 % (restitution) and 0.37 % (contact time) of "
            "the textbook one (tests/dem/test_collisions.py). On the fidelity ladder (rung dt-25 "
            "against fast, 8 designs x 6 shared beds, docs/fidelity.md) the designs keep their "
-           "order and every interval overlaps fast's, at Gamma = 1 (tau 0.79 [0.50, 1.00], 11 of 11 "
-           "significant pairs kept) and Gamma = 1.5 (see docs/fidelity.md); Gamma = 0.5 is not run. "
+           "order and all 32 intervals (max |tilt|, |final tilt|, sink, loss) overlap fast's, at "
+           "Gamma = 1 (tau 0.79 [0.50, 1.00], 11 of 11 significant pairs kept, 1 of 32 paired "
+           "differences significant) and Gamma = 1.5 (0 of 32); pooled over designs, the final "
+           "|tilt| at Gamma = 1 is 4.1 [0.05, 8.2] deg higher than fast's (no shift at 1.5): "
+           "take absolute tilts from fast. Gamma = 0.5 and shaking past 1 s are not checked. "
            "One evaluation ~18 s against ~35 s",
     extra={"bed_from": FAST},
     **{"solver.dt": FAST.solver.dt * 50.0 / SEARCH_STEPS_PER_CONTACT})

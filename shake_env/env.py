@@ -87,8 +87,9 @@ class FoundationDesignEnv(gym.Env):
     ``info["toppled"] = 1.0`` with ``info["topple_time_s"]``, and its tilt is scored as 90 degrees
     (``|theta_final|`` above is then 90). ``topple_deg=None`` shakes every design to the end.
 
-    **What the reward measures.** On the default ``fast`` preset: the first second (5 periods)
-    of shaking of a building of the study's mass (SPEC section 4 read literally: bulk density
+    **What the reward measures.** On the default ``fast-dt25`` preset (``fast`` at dt = t_c/25,
+    which ranks designs as ``fast`` does on the fidelity ladder; absolute tilts are ~4 deg higher
+    at Gamma = 1): the first second (5 periods) of shaking of a building of the study's mass (SPEC section 4 read literally: bulk density
     equal to the bed's effective density over the building's own 1 mm thickness) on a 12 cm
     wide, ~5 cm deep bed, 1000x softer than the study. docs/fidelity.md says which of the
     study's orderings of designs that keeps and which it does not.
