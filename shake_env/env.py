@@ -89,10 +89,10 @@ class FoundationDesignEnv(gym.Env):
 
     **What the reward measures.** On the default ``fast-dt25`` preset (``fast`` at dt = t_c/25,
     which ranks designs as ``fast`` does on the fidelity ladder; absolute tilts are ~4 deg higher
-    at Gamma = 1): the first second (5 periods) of shaking of a building of the study's mass (SPEC section 4 read literally: bulk density
-    equal to the bed's effective density over the building's own 1 mm thickness) on a 12 cm
-    wide, ~5 cm deep bed, 1000x softer than the study. docs/fidelity.md says which of the
-    study's orderings of designs that keeps and which it does not.
+    at Gamma = 1): the first second (5 periods) of shaking of a building of the study's mass
+    (SPEC section 4 read literally: bulk density equal to the bed's effective density over the
+    building's own 1 mm thickness) on a 12 cm wide, ~5 cm deep bed, 1000x softer than the study.
+    docs/fidelity.md says which of the study's orderings of designs that keeps and which it does not.
 
     ## Starting State
 
