@@ -31,7 +31,7 @@ from .body import rectangle_body
 from .motion import Sinusoid
 from .params import ContactParams, Preset, ShakeParams, study_solver
 from .prepare import place_body, prepare_bed, release_and_settle, settle
-from .presets import get_preset
+from .presets import get_preset, steps_per_contact
 from .simulation import Simulation
 
 
@@ -124,10 +124,14 @@ def overlap_events(sim: Simulation, n_steps: int, threshold: float, chunk: int =
 
 
 def with_stiffness(preset: Preset, kn: float) -> Preset:
-    """``preset`` with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
+    """``preset`` with the study's contact law at stiffness ``kn``, at the same steps per contact.
+
+    dt is re-derived from the new t_c (t_c/50 for the study's presets,
+    :func:`dem.presets.steps_per_contact`).
+    """
     contact = ContactParams.study(kn, mu=preset.contact.mu)
-    solver = study_solver(contact, preset.bed, skin=preset.solver.skin, max_overlap_ratio=0.5,
-                          gravity=preset.solver.gravity)
+    solver = study_solver(contact, preset.bed, fraction=1.0 / steps_per_contact(preset),
+                          skin=preset.solver.skin, max_overlap_ratio=0.5, gravity=preset.solver.gravity)
     return preset.replace(contact=contact, solver=solver)
 
 

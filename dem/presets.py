@@ -18,14 +18,19 @@ What they change is written in each preset's ``trades`` and measured by ``python
 
 from __future__ import annotations
 
-from .params import BedParams, ContactParams, Preset, ShakeParams, study_solver
+from .params import BedParams, ContactParams, Preset, ShakeParams, contact_time, smallest_m_eff, study_solver
 
 
 def make_preset(name: str, kn: float, bed: BedParams, shake: ShakeParams, description: str,
-                trades: str, max_overlap_ratio: float, **kw) -> Preset:
-    """A preset with the study's contact law at stiffness ``kn`` and dt = t_c/50."""
+                trades: str, max_overlap_ratio: float, steps_per_contact: float = 50.0, **kw) -> Preset:
+    """A preset with the study's contact law at stiffness ``kn`` and dt = t_c / ``steps_per_contact``.
+
+    ``t_c`` is the study's contact time of the lightest pair (SPEC section 3); the study's rule
+    is 50 steps per contact.
+    """
     contact = ContactParams.study(kn)
-    solver = study_solver(contact, bed, max_overlap_ratio=max_overlap_ratio)
+    solver = study_solver(contact, bed, fraction=1.0 / steps_per_contact,
+                          max_overlap_ratio=max_overlap_ratio)
     return Preset(name=name, contact=contact, bed=bed, solver=solver, shake=shake,
                   description=description, trades=trades, **kw)
 
@@ -108,6 +113,16 @@ FAST_DT25 = FAST.replace(
 its bed of seed s fast's bed s re-settled, so the two presets compare on the same grains."""
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, TINY, STRICT)}
+
+
+def steps_per_contact(preset: Preset) -> float:
+    """``t_c / dt`` of ``preset``: time steps per contact time of the lightest pair (the study: 50).
+
+    Tools that re-derive a preset at another stiffness keep this ratio, so ``fast-dt25`` at
+    another k_n stays at t_c/25.
+    """
+    c = preset.contact
+    return contact_time(c.kn, smallest_m_eff(preset.bed), c.gamma_n, "study") / preset.solver.dt
 
 
 def get_preset(name: str) -> Preset:

@@ -2,7 +2,7 @@
 
 Resumable: run the same command again and it skips what is done.
 
-    python examples/cmaes_study.py --preset fast --budget 16 --workers 2
+    python examples/cmaes_study.py --budget 16 --workers 2
     SMOKE_TEST=1 python examples/cmaes_study.py            # tiny preset, 2 designs
 """
 

@@ -1,6 +1,6 @@
 """Evaluate the study's four reference foundations (SPEC section 4) on a few beds.
 
-    python examples/evaluate_references.py --preset fast --seeds 0 1 2 --gamma 1.0
+    python examples/evaluate_references.py --seeds 0 1 2 --gamma 1.0
     SMOKE_TEST=1 python examples/evaluate_references.py      # tiny preset, one bed
 """
 

@@ -1,6 +1,6 @@
 """NSGA-II Pareto search: the trade-off between |final tilt| (deg) and final sink (mm).
 
-    python examples/nsga2_pareto.py --preset fast --budget 32 --workers 2
+    python examples/nsga2_pareto.py --budget 32 --workers 2
     SMOKE_TEST=1 python examples/nsga2_pareto.py           # tiny preset, 4 designs
 """
 

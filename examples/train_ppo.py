@@ -1,6 +1,6 @@
 """Train PPO on FoundationDesign-v0 (one step = one design), save, reload, evaluate the design.
 
-    python examples/train_ppo.py --preset fast --timesteps 128 --n-envs 2
+    python examples/train_ppo.py --timesteps 128 --n-envs 2
     SMOKE_TEST=1 python examples/train_ppo.py              # tiny preset, 4 steps
 """
 

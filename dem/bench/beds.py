@@ -23,7 +23,7 @@ from ..body import rectangle_body
 from ..motion import Sinusoid
 from ..params import BedParams, Preset, ShakeParams, params_hash
 from ..prepare import place_body, prepare_bed, release_and_settle
-from ..presets import make_preset
+from ..presets import make_preset, steps_per_contact
 from ..simulation import Simulation
 from ..snapshot import load as load_snapshot
 from ..snapshot import save as save_snapshot
@@ -60,10 +60,15 @@ def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: fl
 
 
 def with_kn(base: Preset, kn: float) -> Preset:
-    """``base`` with the study's contact law at stiffness ``kn`` and dt = t_c/50 re-derived."""
+    """``base`` with the study's contact law at stiffness ``kn``, at ``base``'s steps per contact.
+
+    dt is re-derived from the new t_c (:func:`dem.presets.steps_per_contact`: t_c/50 but for
+    ``fast-dt25``).
+    """
     return make_preset(f"{base.name}-kn{kn:g}", kn, base.bed, base.shake, base.description, base.trades,
                        max_overlap_ratio=base.solver.max_overlap_ratio, ke_threshold=base.ke_threshold,
-                       settle_max_time=base.settle_max_time, body_settle_max_time=base.body_settle_max_time)
+                       settle_max_time=base.settle_max_time, body_settle_max_time=base.body_settle_max_time,
+                       steps_per_contact=steps_per_contact(base))
 
 
 # ------------------------------------------------------------------------------ bed cache
@@ -80,7 +85,13 @@ def _log(msg: str) -> None:
 
 def cached_bed(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE,
                progress: bool = False) -> Simulation:
-    """The settled bed of ``preset`` (walls at rest), from the cache or prepared and cached."""
+    """The settled bed of ``preset`` (walls at rest), from the cache or prepared and cached.
+
+    Deposited and settled under ``preset``'s own contact law and dt: shake_env's re-settling of
+    a base preset's beds (``extra["bed_from"]``, e.g. ``fast-dt25`` on ``fast``'s) is not
+    used here. The benchmark's beds have the same grains and settling rule, so their cost per
+    step is the same; their grain arrangement is not the design search's.
+    """
     path = _cache_path(cache, preset, seed, "bed")
     if path.exists():
         return load_snapshot(path, preset.contact, preset.bed, preset.solver)

@@ -34,6 +34,7 @@ def test_preset_keeps_the_studys_ratios(name):
         assert dem.restitution(c.kn, m, c.gamma_n) == pytest.approx(e_study, rel=1e-12)
     tc = dem.contact_time(c.kn, dem.smallest_m_eff(b), c.gamma_n, "study")
     assert p.solver.dt == pytest.approx(tc / STEPS_PER_CONTACT.get(name, 50), rel=1e-12)
+    assert dem.presets.steps_per_contact(p) == pytest.approx(STEPS_PER_CONTACT.get(name, 50), rel=1e-12)
     assert p.description and p.trades
 
 
@@ -46,6 +47,20 @@ def test_fast_dt25_is_fast_at_twice_the_step_on_fasts_beds():
     assert dataclasses.replace(coarse.solver, dt=fast.solver.dt) == fast.solver
     assert coarse.extra["bed_from"] is fast and "bed_from" not in fast.extra
     assert "t_c/25" in coarse.trades
+
+
+def test_stiffness_tools_keep_a_presets_steps_per_contact():
+    from dem.bench.beds import with_kn
+    from dem.fidelity import with_stiffness
+    from dem.presets import steps_per_contact
+
+    assert steps_per_contact(dem.get_preset("fast")) == pytest.approx(50.0, rel=1e-12)
+    coarse = dem.get_preset("fast-dt25")
+    assert steps_per_contact(coarse) == pytest.approx(25.0, rel=1e-12)
+    for p in (with_stiffness(coarse, 1.2e5), with_kn(coarse, 1.2e5)):
+        assert p.contact.kn == 1.2e5
+        assert steps_per_contact(p) == pytest.approx(25.0, rel=1e-12)
+    assert steps_per_contact(with_kn(dem.get_preset("fast"), 1.2e7)) == pytest.approx(50.0, rel=1e-12)
 
 
 def test_paper_is_the_study():

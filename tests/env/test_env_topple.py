@@ -127,16 +127,40 @@ def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
     """Every design-search entry point takes ``shake_env.DEFAULT_PRESET`` when none is named."""
     import inspect
 
+    import gymnasium as gym
+
     import shake_env
     from agents.bench import BenchConfig
     from agents.config import StudyConfig
     from agents.sb3_train import TrainConfig
+    from shake_env.cli import build_parser
     from shake_env.design import PRESET_ASPECT_RATIO
     from shake_env.env import FoundationDesignEnv
+    from shake_env.evaluate import run_evaluation
 
     default = shake_env.DEFAULT_PRESET
-    assert default in shake_env.PRESETS and default in PRESET_ASPECT_RATIO
-    assert inspect.signature(evaluate).parameters["preset"].default == default
-    assert inspect.signature(FoundationDesignEnv).parameters["preset"].default == default
+    assert default in shake_env.PRESETS
+    for fn in (evaluate, run_evaluation, FoundationDesignEnv):
+        assert inspect.signature(fn).parameters["preset"].default == default, fn
     assert StudyConfig().preset == TrainConfig().preset == BenchConfig().preset == default
+    parser = build_parser()
+    for argv in (["optimize", "--method", "cma"], ["evaluate"], ["prepare-beds"]):
+        assert parser.parse_args(argv).preset == default, argv
+    # same box as fast: same design range, and the env built with no preset uses it
+    assert PRESET_ASPECT_RATIO[default] == PRESET_ASPECT_RATIO["fast"]
+    env = gym.make("shake_env/FoundationDesign-v0").unwrapped
+    assert env.mapping.aspect_ratio == PRESET_ASPECT_RATIO[default]
     assert bed_cache.bed_base(shake_env.get_preset(default)) is shake_env.get_preset("fast")
+
+
+def test_a_coarser_step_resettles_the_base_grains(tmp_path):
+    """What fast-dt25 does to fast's beds, on tiny: the base bed re-settled at twice the step."""
+    coarse = TINY.replace(name="tiny-dt25", extra={bed_cache.BED_FROM: TINY},
+                          **{"solver.dt": 2.0 * TINY.solver.dt})
+    base = bed_cache.load_bed(TINY, 0, tmp_path)
+    sim = bed_cache.load_bed(coarse, 0, tmp_path)
+    n = base.n_grains
+    np.testing.assert_array_equal(sim.radius[:n], base.radius[:n])
+    assert np.max(np.abs(sim.pos[:n] - base.pos[:n])) < TINY.bed.r_min
+    assert sim.dt == 2.0 * base.dt and sim.kinetic_energy() < coarse.ke_threshold
+    assert "bed_from" not in TINY.extra  # the copy's extra is its own
