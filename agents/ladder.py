@@ -188,7 +188,7 @@ def _coarser(name: str, steps_per_contact: int) -> Any:
     from shake_env.bed_cache import BED_FROM
 
     fast = dem.get_preset("fast")
-    # a new extra dict: Preset.replace shares the original's, and fast must not name itself
+    # its own extra dict, naming fast as the bed base
     return fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
                         trades="see agents.ladder", extra={**fast.extra, BED_FROM: fast},
                         **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})

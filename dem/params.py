@@ -292,7 +292,10 @@ class Preset:
         _check("settle_check_interval", self.settle_check_interval, 0.0, lo_open=True)
 
     def replace(self, **changes) -> Preset:
-        """A copy with some fields (or nested fields as ``"bed.n_grains"``) changed."""
+        """A copy with some fields (or nested fields as ``"bed.n_grains"``) changed.
+
+        The copy's ``extra`` is a new dict (shallow copy) unless ``extra`` is given.
+        """
         nested: dict[str, dict] = {}
         flat = {}
         for key, value in changes.items():
@@ -303,6 +306,7 @@ class Preset:
                 flat[key] = value
         for group, sub in nested.items():
             flat[group] = dataclasses.replace(getattr(self, group), **sub)
+        flat.setdefault("extra", dict(self.extra))  # a copy: editing it must not edit this preset
         return dataclasses.replace(self, **flat)
 
 

@@ -68,3 +68,11 @@ def test_paper_is_the_study():
     assert (c.kn, c.gamma_n) == (1.2e7, 12.0) and c.gamma_t == pytest.approx(1.2, rel=1e-12)
     assert (PAPER.bed.n_grains, PAPER.bed.box_width) == (4000, 0.30)
     assert (PAPER.shake.frequency, PAPER.shake.duration) == (5.0, 8.0)
+
+
+def test_replace_gives_the_copy_its_own_extra():
+    fast = dem.get_preset("fast")
+    copy = fast.replace(name="copy")
+    copy.extra["note"] = 1
+    assert "note" not in fast.extra
+    assert fast.replace(extra={"k": 2}).extra == {"k": 2}
