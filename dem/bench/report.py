@@ -112,10 +112,8 @@ def run_benchmark(a: argparse.Namespace) -> int:
                   f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {pairs:.2f} pairs/grain, "
                   f"best of 5 x {tpn.n_steps} steps, {tpn.rebuilds} rebuilds in all  [{tpn.load}]")
     if a.workers:
-        for name in a.workers_preset:  # presets alternate per worker count: side by side
-            cached_bed(get_preset(name), 0, a.cache)
         for w in a.workers:
-            for name in a.workers_preset:
+            for name in a.workers_preset:  # presets alternate per worker count: side by side
                 per_h, wall = evaluations_per_hour(name, w, a.evals_per_worker * w, a.cache)
                 print(f"  {name} evaluations with {w} spawn worker(s): {per_h:.0f} per hour "
                       f"({a.evals_per_worker * w} in {wall:.1f} s)  [{load_avg()}]")
