@@ -64,6 +64,11 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         default=None,
         help="parallel evaluations (spawn processes; default CPU count; 0 = in-process)",
     )
+    r.add_argument(
+        "--designs",
+        default=None,
+        help="comma list of the ladder's designs to run (default all; see --list)",
+    )
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
     r.add_argument("--list", action="store_true", help="list the ladder's runs and designs, then exit")
@@ -118,6 +123,14 @@ def run(args: argparse.Namespace) -> int:
     if unknown or not names:
         print(f"shake-env fidelity: unknown runs {unknown}; known: {', '.join(table)}", file=sys.stderr)
         return 2
+    designs = ladder.design_set()
+    if args.designs is not None:
+        wanted = [x.strip() for x in args.designs.split(",") if x.strip()]
+        bad = [d for d in wanted if d not in designs]
+        if bad or not wanted:
+            print(f"shake-env fidelity: unknown designs {bad}; known: {', '.join(designs)}", file=sys.stderr)
+            return 2
+        designs = {d: designs[d] for d in wanted}
     counts = ladder.run_ladder(
         names,
         args.gammas,
@@ -128,6 +141,7 @@ def run(args: argparse.Namespace) -> int:
         cache_dir=args.cache_dir,
         progress=not args.no_progress,
         run_table=table,
+        designs=designs,
     )
     print(
         f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "

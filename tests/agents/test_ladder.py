@@ -168,6 +168,9 @@ def test_rung_values_and_toppling_analysis(tmp_path):
 def test_cli_errors(tmp_path, capsys):
     assert cli_main(["fidelity", "run", "--runs", "nope", "--out", str(tmp_path)]) == 2
     assert "unknown runs" in capsys.readouterr().err
+    bad_design = ["fidelity", "run", "--runs", "dt-25", "--designs", "ring,nope", "--out", str(tmp_path)]
+    assert cli_main(bad_design) == 2
+    assert "unknown designs ['nope']" in capsys.readouterr().err
     assert cli_main(["fidelity", "report", "--out", str(tmp_path / "empty")]) == 1
     with pytest.raises(SystemExit):
         cli_main(["fidelity", "run", "--gammas", "0,1"])
