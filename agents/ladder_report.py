@@ -7,6 +7,10 @@ finished: a rung with fewer beds than asked says so in its ``n`` column.
 - :func:`summarize`: per rung, Gamma and design, mean and 95 % t-interval over beds;
 - :func:`compare`: Kendall tau of the designs' order between two rungs (bootstrap interval over
   the shared beds) and which orderings significant on the richer rung hold on the cheaper one;
+- :func:`paired_differences`: per design and metric, the cheaper rung minus the richer on the
+  shared beds (t-interval), how many exclude zero and how many designs' intervals overlap, and
+  the difference pooled over the designs (a shift common to all of them);
+- :func:`contrast`: one design minus another (Ring - No-ring) on every rung, paired on its beds;
 - :func:`toppling_analysis`: for each angle, how many buildings passed it and how many came back;
 - :func:`write_report`: ``report.md``, ``summary.json`` and ``figures/*.png`` in the folder.
 """
@@ -25,7 +29,7 @@ import numpy as np
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
 from .ladder import COMPARISONS, TIME_RUNGS, series_file
-from .stats import fmt_interval, interval
+from .stats import fmt_interval, interval, paired_difference
 
 COMEBACK_DEG = 10.0
 """A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
@@ -217,6 +221,81 @@ def compare(
     }
 
 
+def paired_differences(
+    table, rich: str, cheap: str, gamma: float, min_beds: int = 3
+) -> dict[str, Any] | None:
+    """``cheap - rich`` per design and metric (:data:`METRICS`), paired on the shared beds.
+
+    Each difference is a mean with its 95 % Student-t interval over the beds both rungs ran
+    for that design (designs with fewer than ``min_beds`` shared beds are left out). A
+    difference is *significant* when its interval excludes 0 (the paired t-test at 5 %; with
+    ``k`` tests about ``0.05 k`` are significant by chance). ``overlap`` counts the designs and
+    metrics whose two 95 % intervals of the mean overlap. ``pooled`` is, per metric, the
+    difference over every shared (design, bed): a shift common to the designs, which the
+    per-design test has too few beds to see. None when no design has ``min_beds`` shared beds.
+    """
+    a, b = table.get((rich, gamma)), table.get((cheap, gamma))
+    if not a or not b:
+        return None
+    per, pooled, sig = [], {m: [] for m in METRICS}, []
+    n_overlap = 0
+    for d in sorted(set(a) & set(b)):
+        seeds = sorted(set(a[d]) & set(b[d]))
+        if len(seeds) < min_beds:
+            continue
+        for m in METRICS:
+            da = {s: a[d][s][m] for s in seeds}
+            db = {s: b[d][s][m] for s in seeds}
+            mean, lo, hi, n = paired_difference(db, da)
+            ia, ib = interval(da.values()), interval(db.values())
+            overlaps = bool(ia[1] <= ib[2] and ib[1] <= ia[2])
+            n_overlap += overlaps
+            rec = {"design": d, "metric": m, "diff": (mean, lo, hi), "beds": n, "overlap": overlaps,
+                   "significant": bool(lo > 0 or hi < 0)}
+            per.append(rec)
+            sig += [rec] if rec["significant"] else []
+            pooled[m] += [db[s] - da[s] for s in seeds]
+    if not per:
+        return None
+    return {
+        "rich": rich,
+        "cheap": cheap,
+        "gamma": gamma,
+        "designs": sorted({r["design"] for r in per}),
+        "n_tests": len(per),
+        "n_significant": len(sig),
+        "n_overlap": n_overlap,
+        "significant": sig,
+        "per_design": per,
+        "pooled": {m: (*interval(v), len(v)) for m, v in pooled.items()},
+    }
+
+
+def contrast(
+    table, design: str = "ring", reference: str = "no-ring", min_beds: int = 2
+) -> list[dict[str, Any]]:
+    """``design - reference`` on every (rung, Gamma) where both ran on ``min_beds`` shared beds.
+
+    Per metric (:data:`METRICS`): mean and 95 % t-interval of the paired difference. This is
+    the study's foundation effect (the Ring against the flat base) rung by rung: whether a
+    rung shows it is the question the building-mass and box rungs answer.
+    """
+    out = []
+    for (rung, g), by_design in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][0])):
+        if design not in by_design or reference not in by_design:
+            continue
+        seeds = sorted(set(by_design[design]) & set(by_design[reference]))
+        if len(seeds) < min_beds:
+            continue
+        rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(seeds)}
+        for m in METRICS:
+            x = {s: by_design[design][s][m] for s in seeds}
+            y = {s: by_design[reference][s][m] for s in seeds}
+            rec[m] = paired_difference(x, y)[:3]
+        out.append(rec)
+    return out
+
+
 def toppling_analysis(rows, series_dir: Path, angles=tuple(range(10, 81, 5))) -> list[dict[str, Any]]:
     """For each angle A: evaluations whose |tilt| passed A, and how many came back below A - 10 deg.
 
@@ -346,6 +425,40 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
+    """Per comparison: significant paired differences, overlapping intervals, pooled shifts.
+
+    The significant differences are listed one by one for comparisons with at most
+    ``max_listed`` of them (more: a count; the time rungs differ by design).
+    """
+    heads = ["Gamma", "richer rung", "cheaper rung", "designs", "significant of tests (chance: 5 %)",
+             "intervals overlapping"] + [f"pooled {m} (cheaper - richer)" for m in METRICS]
+    rows = [
+        [f"{c['gamma']:g}", c["rich"], c["cheap"], len(c["designs"]),
+         f"{c['n_significant']} of {c['n_tests']}", f"{c['n_overlap']} of {c['n_tests']}"]
+        + [_ci(c["pooled"][m][:3]) for m in METRICS]
+        for c in diffs
+    ]
+    lines = [_markdown(heads, rows)]
+    if any(c["significant"] for c in diffs):
+        lines += ["", "Significant paired differences (cheaper - richer, on the shared beds):", ""]
+    for c in diffs:
+        head = f"- Gamma {c['gamma']:g}, {c['cheap']} - {c['rich']}"
+        if len(c["significant"]) > max_listed:
+            lines.append(f"{head}: {len(c['significant'])} of {c['n_tests']} (each in summary.json)")
+            continue
+        lines += [f"{head}: {r['design']} {r['metric']} {_ci(r['diff'])} ({r['beds']} beds)"
+                  for r in c["significant"]]
+    return "\n".join(lines)
+
+
+def contrast_markdown(recs: list[dict[str, Any]], design: str = "ring", reference: str = "no-ring") -> str:
+    """One row per rung: ``design - reference`` of every metric with its interval."""
+    heads = ["Gamma", "rung", "shared beds"] + [f"{design} - {reference}: {m}" for m in METRICS]
+    return _markdown(heads, [[f"{r['gamma']:g}", r["rung"], r["beds"]] + [_ci(r[m]) for m in METRICS]
+                             for r in recs])
+
+
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
     """What ran: per run and Gamma, finished / failed / planned evaluations."""
     n_planned = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
@@ -463,6 +576,13 @@ def write_report(out: str | Path) -> list[Path]:
         for rich, cheap in COMPARISONS
         if (c := compare(table, rich, cheap, g)) is not None
     ]
+    diffs = [
+        c
+        for g in sorted({k[1] for k in table})
+        for rich, cheap in COMPARISONS
+        if (c := paired_differences(table, rich, cheap, g)) is not None
+    ]
+    ring = contrast(table)
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)
     figs = out / "figures"
@@ -485,6 +605,21 @@ def write_report(out: str | Path) -> list[Path]:
         "## Between rungs",
         "",
         comparisons_markdown(comps) if comps else "(no pair of rungs with 3 designs on 3 shared beds yet)",
+        "",
+        "## Paired differences between rungs",
+        "",
+        "Per design and metric, the cheaper rung minus the richer on the beds both ran (95 % "
+        "Student t): how many differences exclude zero (about 5 % do by chance), how many "
+        "designs' intervals overlap, and the difference pooled over the designs.",
+        "",
+        paired_markdown(diffs) if diffs else "(no pair of rungs with 3 shared beds yet)",
+        "",
+        "## Ring against No-ring",
+        "",
+        "The study's foundation effect on each rung: Ring minus No-ring, paired on the shared beds "
+        "(95 % Student t; a single bed gives no interval).",
+        "",
+        contrast_markdown(ring) if ring else "(no rung with both on 2 shared beds yet)",
         "",
         "## Toppling angle",
         "",
@@ -515,7 +650,8 @@ def write_report(out: str | Path) -> list[Path]:
 
     (out / "summary.json").write_text(
         json.dumps(
-            clean({"summary": summary, "comparisons": comps, "toppling": topple, "toppling_angle": angle}),
+            clean({"summary": summary, "comparisons": comps, "paired_differences": diffs,
+                   "ring_minus_no_ring": ring, "toppling": topple, "toppling_angle": angle}),
             indent=1,
         )
     )

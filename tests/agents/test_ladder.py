@@ -125,6 +125,44 @@ def test_compare_known_orders():
     assert lr.compare(table, "rich", "missing", 1.0) is None
 
 
+def _full_table(values, rung):
+    """``{(rung, 1): {design: {seed: {metric: v}}}}`` with the same value for every metric."""
+    return {(rung, 1.0): {d: {s: dict.fromkeys(lr.METRICS, v) for s, v in enumerate(vals)}
+                          for d, vals in values.items()}}
+
+
+def test_paired_differences_see_a_shift_and_not_noise():
+    rng = np.random.default_rng(1)
+    spread = np.array([-1.5, 0.3, -0.9, 1.5, -0.3, 0.9])  # bed-to-bed, sd 1.12
+    rich = {d: list(m + spread) for d, m in {"a": 1.0, "b": 5.0, "c": 9.0}.items()}
+    shifted = {d: [v + 1.0 + 0.01 * rng.standard_normal() for v in vals] for d, vals in rich.items()}
+    table = {**_full_table(rich, "rich"), **_full_table(rich, "same"), **_full_table(shifted, "up")}
+    up = lr.paired_differences(table, "rich", "up", 1.0)
+    assert up["n_tests"] == 12 and up["n_significant"] == 12  # 3 designs x 4 metrics, all +1
+    m, lo, hi, n = up["pooled"]["loss"]
+    assert n == 18 and m == pytest.approx(1.0, abs=0.01) and lo > 0.9 and hi < 1.1
+    # a shift of 1 against a bed-to-bed spread of 1.1: the paired test sees it, the two means'
+    # intervals (half-width 1.18 on 6 beds) still overlap
+    assert up["n_overlap"] == 12
+    same = lr.paired_differences(table, "rich", "same", 1.0)
+    assert same["n_significant"] == 0 and same["pooled"]["sink"][0] == 0.0
+    few = _full_table({d: v[:2] for d, v in rich.items()}, "few")
+    assert lr.paired_differences({**table, **few}, "rich", "few", 1.0) is None
+    assert lr.paired_differences(table, "rich", "missing", 1.0) is None
+
+
+def test_contrast_is_the_paired_difference_on_every_rung():
+    ring = [3.0, 5.0, 4.0, 9.0]
+    flat = [1.0, 2.0, 2.5, 2.0]
+    table = {**_full_table({"ring": ring, "no-ring": flat}, "r1"), **_full_table({"ring": ring[:1],
+                                                                                   "no-ring": flat}, "r2")}
+    (rec,) = lr.contrast(table)  # r2 has one shared bed: left out
+    d = np.subtract(ring, flat)
+    ref = stats.t.interval(0.95, 3, loc=d.mean(), scale=stats.sem(d))
+    assert rec["rung"] == "r1" and rec["beds"] == 4
+    assert rec["max_tilt"][0] == pytest.approx(d.mean()) and rec["max_tilt"][1:] == pytest.approx(ref)
+
+
 def test_interval_is_the_student_t_interval():
     x = [1.0, 2.0, 4.0, 7.0]
     m, lo, hi = interval(x)
