@@ -62,7 +62,9 @@ FAST = make_preset(
            "(No-ring max |tilt| 16 deg at 1 s, 50 deg at 4 s), but the designs keep their order "
            "(Kendall tau 1 s vs 4 s 0.86 [0.50, 0.93]; 23 of the 24 pairs significant at 4 s "
            "ordered alike at 1 s), and so does a 20 cm box (tau 0.86 [0.36, 0.86], 11 of 12 "
-           "pairs; 2.4x the cost); buildings up to aspect ratio 1.1 never touched a side wall in "
+           "pairs; 2.4x the cost); in the SPEC bed (30 cm, 4000 grains; No-ring and Ring, 6 "
+           "beds) the two tilt as here at 1 s and sink about a third deeper (8.3 and 7.4 mm "
+           "against 6.1 and 4.9); buildings up to aspect ratio 1.1 never touched a side wall in "
            "4 s, AR 1.4-1.7 toppled by themselves (a wall stopped 1 of 6 runs each), so the env "
            "offers AR <= 1.65 on this preset. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
