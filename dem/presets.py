@@ -105,9 +105,10 @@ FAST_DT25 = FAST.replace(
            "against fast, 8 designs x 6 shared beds, docs/fidelity.md) the designs keep their "
            "order and all 32 intervals (max |tilt|, |final tilt|, sink, loss) overlap fast's, at "
            "Gamma = 1 (tau 0.79 [0.50, 1.00], 11 of 11 significant pairs kept, 1 of 32 paired "
-           "differences significant) and Gamma = 1.5 (0 of 32); pooled over designs, the final "
-           "|tilt| at Gamma = 1 is 4.1 [0.05, 8.2] deg higher than fast's (no shift at 1.5): "
-           "take absolute tilts from fast. Gamma = 0.5 and shaking past 1 s are not checked. "
+           "differences significant), Gamma = 1.5 (0 of 32) and Gamma = 0.5 (tau 0.86 [0.43, "
+           "0.93], 16 of 16 significant pairs kept, 0 of 32); pooled over designs, the final "
+           "|tilt| at Gamma = 1 is 4.1 [0.05, 8.2] deg higher than fast's (no shift at 0.5 and "
+           "1.5): take absolute tilts from fast. Shaking past 1 s is not checked. "
            "One evaluation ~18 s against ~35 s",
     extra={"bed_from": FAST},
     **{"solver.dt": FAST.solver.dt * 50.0 / SEARCH_STEPS_PER_CONTACT})
