@@ -237,8 +237,7 @@ def paired_differences(
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
         return None
-    per, pooled, sig = [], {m: [] for m in METRICS}, []
-    n_overlap = 0
+    per, pooled = [], {m: [] for m in METRICS}
     for d in sorted(set(a) & set(b)):
         seeds = sorted(set(a[d]) & set(b[d]))
         if len(seeds) < min_beds:
@@ -248,15 +247,13 @@ def paired_differences(
             db = {s: b[d][s][m] for s in seeds}
             mean, lo, hi, n = paired_difference(db, da)
             ia, ib = interval(da.values()), interval(db.values())
-            overlaps = bool(ia[1] <= ib[2] and ib[1] <= ia[2])
-            n_overlap += overlaps
-            rec = {"design": d, "metric": m, "diff": (mean, lo, hi), "beds": n, "overlap": overlaps,
-                   "significant": bool(lo > 0 or hi < 0)}
-            per.append(rec)
-            sig += [rec] if rec["significant"] else []
+            per.append({"design": d, "metric": m, "diff": (mean, lo, hi), "beds": n,
+                        "overlap": bool(ia[1] <= ib[2] and ib[1] <= ia[2]),
+                        "significant": bool(lo > 0 or hi < 0)})
             pooled[m] += [db[s] - da[s] for s in seeds]
     if not per:
         return None
+    sig = [r for r in per if r["significant"]]
     return {
         "rich": rich,
         "cheap": cheap,
@@ -264,7 +261,7 @@ def paired_differences(
         "designs": sorted({r["design"] for r in per}),
         "n_tests": len(per),
         "n_significant": len(sig),
-        "n_overlap": n_overlap,
+        "n_overlap": sum(r["overlap"] for r in per),
         "significant": sig,
         "per_design": per,
         "pooled": {m: (*interval(v), len(v)) for m, v in pooled.items()},
@@ -570,18 +567,9 @@ def write_report(out: str | Path) -> list[Path]:
     manifest = json.loads((out / "ladder.json").read_text()) if (out / "ladder.json").exists() else {}
     table = rung_table(rows, series_dir)
     summary = summarize(table)
-    comps = [
-        c
-        for g in sorted({k[1] for k in table})
-        for rich, cheap in COMPARISONS
-        if (c := compare(table, rich, cheap, g)) is not None
-    ]
-    diffs = [
-        c
-        for g in sorted({k[1] for k in table})
-        for rich, cheap in COMPARISONS
-        if (c := paired_differences(table, rich, cheap, g)) is not None
-    ]
+    cases = [(rich, cheap, g) for g in sorted({k[1] for k in table}) for rich, cheap in COMPARISONS]
+    comps = [c for case in cases if (c := compare(table, *case)) is not None]
+    diffs = [c for case in cases if (c := paired_differences(table, *case)) is not None]
     ring = contrast(table)
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)

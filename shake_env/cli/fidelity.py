@@ -28,6 +28,16 @@ def _floats(text: str) -> list[float]:
     return vals
 
 
+def _pick(text: str, known, what: str) -> list[str] | None:
+    """The names of a comma list, or None (after saying which are unknown) if any is not in ``known``."""
+    names = [x.strip() for x in text.split(",") if x.strip()]
+    unknown = [n for n in names if n not in known]
+    if unknown or not names:
+        print(f"shake-env fidelity: unknown {what} {unknown}; known: {', '.join(known)}", file=sys.stderr)
+        return None
+    return names
+
+
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Create the ``fidelity`` sub-command."""
     p = subparsers.add_parser(
@@ -118,19 +128,12 @@ def run(args: argparse.Namespace) -> int:
         for name, d in ladder.design_set().items():
             print(f"{name:12s} {d.describe()}")
         return 0
-    names = [x.strip() for x in args.runs.split(",") if x.strip()]
-    unknown = [n for n in names if n not in table]
-    if unknown or not names:
-        print(f"shake-env fidelity: unknown runs {unknown}; known: {', '.join(table)}", file=sys.stderr)
+    names = _pick(args.runs, table, "runs")
+    all_designs = ladder.design_set()
+    wanted = all_designs if args.designs is None else _pick(args.designs, all_designs, "designs")
+    if names is None or wanted is None:
         return 2
-    designs = ladder.design_set()
-    if args.designs is not None:
-        wanted = [x.strip() for x in args.designs.split(",") if x.strip()]
-        bad = [d for d in wanted if d not in designs]
-        if bad or not wanted:
-            print(f"shake-env fidelity: unknown designs {bad}; known: {', '.join(designs)}", file=sys.stderr)
-            return 2
-        designs = {d: designs[d] for d in wanted}
+    designs = {d: all_designs[d] for d in wanted}
     counts = ladder.run_ladder(
         names,
         args.gammas,
