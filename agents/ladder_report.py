@@ -29,7 +29,7 @@ import numpy as np
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
 from .ladder import COMPARISONS, TIME_RUNGS, series_file
-from .stats import fmt_interval, interval, paired_difference
+from .stats import fmt_interval, interval, paired_difference, stratified_welch_difference, welch_difference
 
 COMEBACK_DEG = 10.0
 """A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
@@ -154,9 +154,13 @@ def compare(
     resampled jointly for every design and both rungs), the pairs significant on the richer rung
     (paired t-test on the shared beds, p < ``alpha``) and how many of them the cheaper rung
     orders the same way (and how many it also finds significant); None when fewer than 3 designs
-    or 3 shared beds.
+    or 3 shared beds. Rungs with independent beds (another box, ``paired`` False in the result)
+    are matched by bed number: the resampled pairs are then independent draws of the two rungs,
+    which the bootstrap allows; the significant pairs are tested within each rung, on its beds.
     """
     from scipy import stats
+
+    from .ladder import shares_beds
 
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
@@ -211,6 +215,7 @@ def compare(
         "gamma": gamma,
         "designs": designs,
         "seeds": seeds,
+        "paired": shares_beds(rich, cheap),
         "tau": tau,
         "tau_lo": lo,
         "tau_hi": hi,
@@ -222,7 +227,7 @@ def compare(
 
 
 def paired_differences(
-    table, rich: str, cheap: str, gamma: float, min_beds: int = 3
+    table, rich: str, cheap: str, gamma: float, min_beds: int = 3, paired: bool | None = None
 ) -> dict[str, Any] | None:
     """``cheap - rich`` per design and metric (:data:`METRICS`), paired on the shared beds.
 
@@ -233,24 +238,41 @@ def paired_differences(
     metrics whose two 95 % intervals of the mean overlap. ``pooled`` is, per metric, the
     difference over every shared (design, bed): a shift common to the designs, which the
     per-design test has too few beds to see. None when no design has ``min_beds`` shared beds.
+
+    Rungs that do not share beds (another box: :func:`agents.ladder.shares_beds`, which
+    ``paired=None`` asks) have nothing to pair on: there each difference is the difference of
+    the two means with Welch's interval over all the beds each ran (``min_beds`` on each side),
+    and ``pooled`` is the mean over designs of those differences
+    (:func:`agents.stats.stratified_welch_difference`). ``paired`` in the result says which.
     """
+    from .ladder import shares_beds
+
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
         return None
+    if paired is None:
+        paired = shares_beds(rich, cheap)
     per, pooled = [], {m: [] for m in METRICS}
     for d in sorted(set(a) & set(b)):
-        seeds = sorted(set(a[d]) & set(b[d]))
-        if len(seeds) < min_beds:
+        seeds = sorted(set(a[d]) & set(b[d])) if paired else None
+        if paired and len(seeds) < min_beds:
+            continue
+        if not paired and min(len(a[d]), len(b[d])) < min_beds:
             continue
         for m in METRICS:
-            da = {s: a[d][s][m] for s in seeds}
-            db = {s: b[d][s][m] for s in seeds}
-            mean, lo, hi, n = paired_difference(db, da)
+            da = {s: a[d][s][m] for s in (seeds if paired else a[d])}
+            db = {s: b[d][s][m] for s in (seeds if paired else b[d])}
+            if paired:
+                mean, lo, hi, n = paired_difference(db, da)
+                pooled[m] += [db[s] - da[s] for s in seeds]
+            else:
+                (mean, lo, hi), n = welch_difference(db.values(), da.values()), min(len(da), len(db))
+                pooled[m].append((list(db.values()), list(da.values())))
             ia, ib = interval(da.values()), interval(db.values())
             per.append({"design": d, "metric": m, "diff": (mean, lo, hi), "beds": n,
+                        "beds_rich": len(da), "beds_cheap": len(db),
                         "overlap": bool(ia[1] <= ib[2] and ib[1] <= ia[2]),
                         "significant": bool(lo > 0 or hi < 0)})
-            pooled[m] += [db[s] - da[s] for s in seeds]
     if not per:
         return None
     sig = [r for r in per if r["significant"]]
@@ -258,13 +280,15 @@ def paired_differences(
         "rich": rich,
         "cheap": cheap,
         "gamma": gamma,
+        "paired": paired,
         "designs": sorted({r["design"] for r in per}),
         "n_tests": len(per),
         "n_significant": len(sig),
         "n_overlap": sum(r["overlap"] for r in per),
         "significant": sig,
         "per_design": per,
-        "pooled": {m: (*interval(v), len(v)) for m, v in pooled.items()},
+        "pooled": {m: ((*interval(v), len(v)) if paired else stratified_welch_difference(v))
+                   for m, v in pooled.items()},
     }
 
 
@@ -390,7 +414,7 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
         "richer rung",
         "cheaper rung",
         "designs",
-        "shared beds",
+        "beds",
         "Kendall tau [95 % bootstrap]",
         "significant pairs (richer)",
         "same order on cheaper",
@@ -402,7 +426,7 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
             c["rich"],
             c["cheap"],
             len(c["designs"]),
-            len(c["seeds"]),
+            len(c["seeds"]) if c["paired"] else f"{len(c['seeds'])} (independent)",
             f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}]",
             c["n_significant"],
             c["n_hold"],
@@ -428,23 +452,27 @@ def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
     The significant differences are listed one by one for comparisons with at most
     ``max_listed`` of them (more: a count; the time rungs differ by design).
     """
-    heads = ["Gamma", "richer rung", "cheaper rung", "designs", "significant of tests (chance: 5 %)",
+    heads = ["Gamma", "richer rung", "cheaper rung", "beds", "designs", "significant of tests (chance: 5 %)",
              "intervals overlapping"] + [f"pooled {m} (cheaper - richer)" for m in METRICS]
     rows = [
-        [f"{c['gamma']:g}", c["rich"], c["cheap"], len(c["designs"]),
+        [f"{c['gamma']:g}", c["rich"], c["cheap"], "shared" if c["paired"] else "independent (Welch)",
+         len(c["designs"]),
          f"{c['n_significant']} of {c['n_tests']}", f"{c['n_overlap']} of {c['n_tests']}"]
         + [_ci(c["pooled"][m][:3]) for m in METRICS]
         for c in diffs
     ]
     lines = [_markdown(heads, rows)]
     if any(c["significant"] for c in diffs):
-        lines += ["", "Significant paired differences (cheaper - richer, on the shared beds):", ""]
+        lines += ["", "Significant differences (cheaper - richer; on the shared beds, or Welch's where the "
+                  "rungs have independent beds):", ""]
     for c in diffs:
         head = f"- Gamma {c['gamma']:g}, {c['cheap']} - {c['rich']}"
         if len(c["significant"]) > max_listed:
             lines.append(f"{head}: {len(c['significant'])} of {c['n_tests']} (each in summary.json)")
             continue
-        lines += [f"{head}: {r['design']} {r['metric']} {_ci(r['diff'])} ({r['beds']} beds)"
+        lines += [f"{head}: {r['design']} {r['metric']} {_ci(r['diff'])} ("
+                  + (f"{r['beds']} beds)" if c["paired"] else
+                     f"{r['beds_cheap']} and {r['beds_rich']} independent beds)")
                   for r in c["significant"]]
     return "\n".join(lines)
 
@@ -598,7 +626,9 @@ def write_report(out: str | Path) -> list[Path]:
         "",
         "Per design and metric, the cheaper rung minus the richer on the beds both ran (95 % "
         "Student t): how many differences exclude zero (about 5 % do by chance), how many "
-        "designs' intervals overlap, and the difference pooled over the designs.",
+        "designs' intervals overlap, and the difference pooled over the designs. Rungs in "
+        "different boxes have independent beds (column `beds`): there the difference is of the "
+        "two means, with Welch's interval, over all the beds each ran.",
         "",
         paired_markdown(diffs) if diffs else "(no pair of rungs with 3 shared beds yet)",
         "",

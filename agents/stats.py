@@ -38,6 +38,57 @@ def paired_difference(a: Mapping[int, float], b: Mapping[int, float], level: flo
     return m, lo, hi, len(shared)
 
 
+def welch_difference(a: Iterable[float], b: Iterable[float], level: float = 0.95
+                     ) -> tuple[float, float, float]:
+    """Mean of ``a`` minus mean of ``b`` for two independent samples, with Welch's t-interval.
+
+    ``(mean_a - mean_b, lo, hi)``; ``lo``/``hi`` are NaN when either sample has fewer than two
+    values. Use it where the two samples do not share beds (nothing to pair on).
+    """
+    from scipy import stats
+
+    x = np.asarray([v for v in a if v is not None and not math.isnan(v)], dtype=float)
+    y = np.asarray([v for v in b if v is not None and not math.isnan(v)], dtype=float)
+    if len(x) == 0 or len(y) == 0:
+        return math.nan, math.nan, math.nan
+    m = float(x.mean() - y.mean())
+    if len(x) < 2 or len(y) < 2:
+        return m, math.nan, math.nan
+    ci = stats.ttest_ind(x, y, equal_var=False).confidence_interval(level)
+    return m, float(ci.low), float(ci.high)
+
+
+def stratified_welch_difference(strata: Iterable[tuple[Iterable[float], Iterable[float]]],
+                                level: float = 0.95) -> tuple[float, float, float, int]:
+    """Mean over strata of ``mean(a_k) - mean(b_k)`` (independent samples), with its t-interval.
+
+    ``D = (1/K) sum_k (abar_k - bbar_k)``, ``Var D = (1/K^2) sum_k (s_ak^2/n_ak + s_bk^2/n_bk)``,
+    degrees of freedom by Welch-Satterthwaite over the 2K variance terms. Strata with fewer than
+    two values on a side are left out. Returns ``(D, lo, hi, n_values)``.
+    """
+    from scipy import stats
+
+    diffs, terms, n_values = [], [], 0
+    for a, b in strata:
+        x, y = np.asarray(list(a), dtype=float), np.asarray(list(b), dtype=float)
+        if len(x) < 2 or len(y) < 2:
+            continue
+        diffs.append(x.mean() - y.mean())
+        terms += [(x.var(ddof=1) / len(x), len(x) - 1), (y.var(ddof=1) / len(y), len(y) - 1)]
+        n_values += len(x) + len(y)
+    if not diffs:
+        return math.nan, math.nan, math.nan, 0
+    k = len(diffs)
+    m = float(np.mean(diffs))
+    var = sum(v for v, _ in terms) / k**2
+    den = sum(v**2 / df for v, df in terms)
+    if var == 0.0 or den == 0.0:
+        return m, m, m, n_values
+    df = (sum(v for v, _ in terms)) ** 2 / den
+    half = float(stats.t.ppf(0.5 + level / 2, df) * math.sqrt(var))
+    return m, m - half, m + half, n_values
+
+
 def verdict(lo: float, hi: float) -> str:
     """``"better"``: the interval of (design - reference) is below 0; ``"worse"``: above; else unresolved."""
     if math.isnan(lo) or math.isnan(hi):

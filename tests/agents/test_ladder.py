@@ -151,6 +151,44 @@ def test_paired_differences_see_a_shift_and_not_noise():
     assert lr.paired_differences(table, "rich", "missing", 1.0) is None
 
 
+def test_rungs_in_other_boxes_are_compared_unpaired():
+    runs = ladder.runs()
+    # fast's family (the stiffer and time-step runs re-settle fast's beds) against the other boxes
+    assert ladder.shares_beds("strict@1s", "fast-4s@1s") and ladder.shares_beds("dt-25@1s", "fast-8s@8s")
+    assert ladder.shares_beds("corner@8s", "spec-bed@1s")
+    assert ladder.shares_beds("spec-bed-areal@1s", "spec-bed@1s")
+    assert not ladder.shares_beds("spec-bed@1s", "fast-4s@1s")
+    assert not ladder.shares_beds("box-20@1s", "spec-bed@1s")
+    assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
+    for name, r in runs.items():  # same family = the same bed geometry
+        assert (r.beds == "fast") == (r.preset.bed == dem.get_preset("fast").bed), name
+    # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
+    rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
+    cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
+    table = {**_full_table(rich, "rich"), **_full_table(cheap, "cheap")}
+    un = lr.paired_differences(table, "rich", "cheap", 1.0, paired=False)
+    pa = lr.paired_differences(table, "rich", "cheap", 1.0)
+    assert not un["paired"] and pa["paired"]
+    rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
+    assert rec["diff"][0] == pytest.approx(np.mean(cheap["a"]) - np.mean(rich["a"]))
+    assert rec["diff"][1:] == pytest.approx((ref.low, ref.high))
+    assert (rec["beds_cheap"], rec["beds_rich"]) == (5, 4)
+    prec = next(r for r in pa["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    assert prec["beds"] == 4  # paired: only the 4 beds both ran
+    # pooled over designs, unpaired: the mean of the per-design differences, Welch-Satterthwaite
+    m, lo, hi, n = un["pooled"]["loss"]
+    diffs = [np.mean(cheap[d]) - np.mean(rich[d]) for d in "ab"]
+    terms = [(np.var(x, ddof=1) / len(x), len(x) - 1) for d in "ab" for x in (cheap[d], rich[d])]
+    se = np.sqrt(sum(v for v, _ in terms)) / 2
+    df = sum(v for v, _ in terms) ** 2 / sum(v**2 / k for v, k in terms)
+    assert n == 18 and m == pytest.approx(np.mean(diffs))
+    assert (lo, hi) == pytest.approx((m - stats.t.ppf(0.975, df) * se, m + stats.t.ppf(0.975, df) * se))
+    # what the report says of it
+    md = lr.paired_markdown([un, pa])
+    assert "independent (Welch)" in md and "| shared |" in md
+
+
 def test_contrast_is_the_paired_difference_on_every_rung():
     ring = [3.0, 5.0, 4.0, 9.0]
     flat = [1.0, 2.0, 2.5, 2.0]
