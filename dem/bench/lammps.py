@@ -351,8 +351,9 @@ def evaluation_script(data_file: str, rigid_infile: str, contact: ContactParams,
     ``ke/rigid`` + ``erotate/rigid``, dem's :meth:`Simulation.kinetic_energy`); then they are
     defined again with ``wiggle`` (LAMMPS counts the wiggle from the fix's definition, so the
     shaking starts at rest at x_w = 0) and the positions of the two tracked body atoms are
-    printed every ``sample_every`` steps. Re-defining the wall fixes drops the grains' wall
-    contact history once, when the bed is at rest (dem keeps it).
+    printed every ``sample_every`` steps from the start of shaking (``reset_timestep 0`` there,
+    so the samples fall where dem's do whatever the release's length). Re-defining the wall
+    fixes drops the grains' wall contact history once, when the bed is at rest (dem keeps it).
     """
     g, pair, wall = _contact_commands(contact, solver)
     wiggle = f"wiggle x {_f(run.amplitude)} {_f(1.0 / run.frequency)}"
@@ -388,6 +389,10 @@ def evaluation_script(data_file: str, rigid_infile: str, contact: ContactParams,
         "unfix halt",
         'print "DEM_PHASE shake"',
         "unfix sides", "unfix floor",
+        # step 0 = the start of shaking: thermo prints on multiples of sample_every counted from
+        # there (without the reset they count from the release's start, and a release that ends
+        # off a multiple shifts every sample), and the wiggle starts at rest
+        "reset_timestep 0",
         f"fix sides all wall/gran {wall} xplane 0.0 {w} {wiggle}",
         f"fix floor all wall/gran {wall} yplane 0.0 NULL {wiggle}",
         f"thermo {run.sample_every}",

@@ -15,13 +15,20 @@ TINY = dem.get_preset("tiny")
 def test_topple_stop_is_the_unstopped_run_cut_short(tiny_cache, short):
     sc = Scenario(name="s", gamma=1.5, duration=0.2)
     full = evaluate(Design.no_ring(), sc, seed=0, preset="tiny", cache_dir=tiny_cache)
-    angle = 0.5 * full.metrics["max_tilt_deg"]  # surely passed during the run
+    # an angle first passed at a sample j >= 1 while shaking, halfway between that sample's |tilt|
+    # and the largest before it (the release's own tilt can be the larger part of the run's, so
+    # no fixed fraction of the maximum is safe on every machine's bed)
+    a = np.abs(full.theta_deg)
+    new_max = [i for i in range(1, len(a) - 1) if a[i] > a[:i].max()]
+    assert new_max, f"the tilt never grew past the release's {a[0]:.3g} deg: nothing to stop at"
+    j = new_max[-1]
+    angle = 0.5 * (a[j] + a[:j].max())
     cut = evaluate(Design.no_ring(), sc, seed=0, preset="tiny", cache_dir=tiny_cache, topple_deg=angle)
     m = cut.metrics
-    assert m["toppled"] == 1.0 and 0 < m["topple_time_s"] < 0.2
+    assert m["toppled"] == 1.0 and m["topple_time_s"] == pytest.approx(full.t[j])
     assert m["shake_time_s"] == pytest.approx(m["topple_time_s"], abs=2 * TINY.solver.dt)
     k = len(cut.t)
-    assert k < len(full.t) and abs(cut.theta_deg[-1]) >= angle > np.max(np.abs(cut.theta_deg[:-1]))
+    assert k == j + 1 < len(full.t) and abs(cut.theta_deg[-1]) >= angle > np.max(np.abs(cut.theta_deg[:-1]))
     # the trajectory up to the stop is bitwise the unstopped one
     np.testing.assert_array_equal(cut.h_mm, full.h_mm[:k])
     np.testing.assert_array_equal(cut.theta_deg, full.theta_deg[:k])
