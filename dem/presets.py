@@ -57,7 +57,7 @@ FAST = make_preset(
            "time); final sink within the bed-to-bed scatter of strict's (15.5 vs 16.2 mm, "
            "scatter 1.3 mm, 4 beds); on the fidelity ladder (Gamma = 1, 1 s, the literal mass, "
            "docs/fidelity.md) kn = 1.2e5 keeps the designs' order (tau 0.86 [0.50, 1.00], 8 "
-           "designs x 6 beds, 0 of 32 paired differences significant) and strict gives fast's "
+           "designs x 6 beds, 0 of 32 differences significant) and strict gives fast's "
            "tilts and sinks within their intervals (No-ring and Ring x 6 beds, 0 of 8); "
            "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
            "h and theta are early-time values: on the fidelity ladder (docs/fidelity.md, Gamma = 1, "
@@ -93,8 +93,8 @@ STRICT = make_preset(
            "dem.fidelity --kn 4e6 --bed-kn 1.2e4 --events 0.005); 18x the shaking steps of "
            "fast, one evaluation 431 s against 33 s. On the fidelity ladder (Gamma = 1, 1 s, "
            "No-ring and Ring x 6 beds, docs/fidelity.md) its outcomes are fast's within their "
-           "intervals (pooled max |tilt| 3.9 [-3.2, 11.0] deg higher, sink 0.3 [-0.5, 1.1] mm "
-           "lower; overlaps 0.18-0.46 % of r_min). The overlap guard is 10 % of r_min",
+           "intervals (pooled max |tilt| 3.9 [-2.7, 10.6] deg higher, sink 0.3 [-0.6, 1.2] mm "
+           "lower, Welch; overlaps 0.18-0.46 % of r_min). The overlap guard is 10 % of r_min",
     max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
 
 SEARCH_STEPS_PER_CONTACT = 25
