@@ -98,10 +98,6 @@ class Run:
         note: what it changes from the base, in words.
         read_at: shaking times (s) at which the run is read, one rung each (default: the
             :data:`TIME_RUNGS` within its duration, and the duration).
-        beds: the family of beds it runs on. Runs of one family share their beds seed for seed
-            (the stiffer and time-step runs re-settle ``fast``'s deposited beds: the same
-            grains); runs of different families have independent beds (another box), so
-            their differences are judged unpaired (:func:`shares_beds`).
     """
 
     name: str
@@ -111,7 +107,6 @@ class Run:
     density_ratio: float = 1.0
     note: str = ""
     read_at: tuple[float, ...] | None = None
-    beds: str = "fast"
 
     def __post_init__(self) -> None:
         if not self.duration > 0:
@@ -217,7 +212,7 @@ def runs() -> dict[str, Run]:
             AREAL_DENSITY_RATIO,
             note="building mass per unit area equal to the bed's (density_ratio 2.5, the old default)",
         ),
-        Run("box-20", "box", box20, 1.0, note="20 cm box, 2200 grains (bed ~6.5 cm)", beds="box-20"),
+        Run("box-20", "box", box20, 1.0, note="20 cm box, 2200 grains (bed ~6.5 cm)"),
         Run(
             "kn-1.2e5",
             "stiffness",
@@ -230,8 +225,7 @@ def runs() -> dict[str, Run]:
         Run("dt-20", "time step", _coarser("ladder-dt20", 20), 1.0,
             note="dt = t_c/20 (2.5x fast's) on fast's beds re-settled"),
         Run("fast-8s", "time", fast, 8.0, note="fast, literal mass, the study's 8 s"),
-        Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn",
-            beds="spec"),
+        Run("spec-bed", "box", spec, 1.0, note="the SPEC bed: 30 cm box, 4000 grains (~8 cm) at fast's kn"),
         Run(
             "spec-bed-areal",
             "mass",
@@ -239,7 +233,6 @@ def runs() -> dict[str, Run]:
             1.0,
             AREAL_DENSITY_RATIO,
             note="the SPEC bed with the building's mass per unit area equal to the bed's",
-            beds="spec",
         ),
         Run(
             "strict",
@@ -248,8 +241,7 @@ def runs() -> dict[str, Run]:
             1.0,
             note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled",
         ),
-        Run("corner", "corner", spec, 8.0, note="the SPEC bed x literal mass x 8 s at kn = 1.2e4",
-            beds="spec"),
+        Run("corner", "corner", spec, 8.0, note="the SPEC bed x literal mass x 8 s at kn = 1.2e4"),
     ]
     return {r.name: r for r in out}
 
@@ -277,15 +269,30 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
 """(richer rung, cheaper rung) pairs compared by :func:`compare`."""
 
 
+def bed_family(run: Run) -> str:
+    """The bed cache key of the preset that deposits a run's beds (following ``bed_from``).
+
+    Runs with the same family start from the same deposited beds, seed for seed (the stiffer
+    and time-step runs re-settle ``fast``'s: the same grains); runs of different families
+    (another box) have independent beds.
+    """
+    from shake_env.bed_cache import bed_base, bed_key
+
+    p = run.preset
+    while (base := bed_base(p)) is not None:
+        p = base
+    return bed_key(p)
+
+
 def shares_beds(rung_a: str, rung_b: str, run_table: dict[str, Run] | None = None) -> bool:
     """Whether two rungs (``<run>@<t>s``) ran on the same beds, seed for seed.
 
-    True when both runs have the same :attr:`Run.beds` family; a rung whose run is not in the
-    table (a test's or a user's own) is taken as sharing its beds.
+    True when both runs have the same :func:`bed_family`, so their differences can be paired;
+    a rung whose run is not in the table (a test's or a user's own) is taken as sharing its beds.
     """
     table = runs() if run_table is None else run_table
     ra, rb = (table.get(r.split("@")[0]) for r in (rung_a, rung_b))
-    return ra is None or rb is None or ra.beds == rb.beds
+    return ra is None or rb is None or bed_family(ra) == bed_family(rb)
 
 
 # ------------------------------------------------------------------------------ tasks

@@ -254,17 +254,18 @@ def paired_differences(
         paired = shares_beds(rich, cheap)
     per, pooled = [], {m: [] for m in METRICS}
     for d in sorted(set(a) & set(b)):
-        seeds = sorted(set(a[d]) & set(b[d])) if paired else None
-        if paired and len(seeds) < min_beds:
-            continue
-        if not paired and min(len(a[d]), len(b[d])) < min_beds:
+        if paired:
+            seeds_a = seeds_b = sorted(set(a[d]) & set(b[d]))
+        else:
+            seeds_a, seeds_b = sorted(a[d]), sorted(b[d])
+        if min(len(seeds_a), len(seeds_b)) < min_beds:
             continue
         for m in METRICS:
-            da = {s: a[d][s][m] for s in (seeds if paired else a[d])}
-            db = {s: b[d][s][m] for s in (seeds if paired else b[d])}
+            da = {s: a[d][s][m] for s in seeds_a}
+            db = {s: b[d][s][m] for s in seeds_b}
             if paired:
                 mean, lo, hi, n = paired_difference(db, da)
-                pooled[m] += [db[s] - da[s] for s in seeds]
+                pooled[m] += [db[s] - da[s] for s in seeds_a]
             else:
                 (mean, lo, hi), n = welch_difference(db.values(), da.values()), min(len(da), len(db))
                 pooled[m].append((list(db.values()), list(da.values())))

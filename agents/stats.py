@@ -13,6 +13,11 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 
+def _present(values: Iterable[float]) -> np.ndarray:
+    """The values that are not None or NaN, as a float array."""
+    return np.asarray([v for v in values if v is not None and not math.isnan(v)], dtype=float)
+
+
 def interval(x: Iterable[float], level: float = 0.95) -> tuple[float, float, float]:
     """Mean and Student-t interval ``(mean, lo, hi)`` of a sample; NaN values are dropped.
 
@@ -20,7 +25,7 @@ def interval(x: Iterable[float], level: float = 0.95) -> tuple[float, float, flo
     """
     from scipy import stats
 
-    x = np.asarray([v for v in x if v is not None and not math.isnan(v)], dtype=float)
+    x = _present(x)
     if len(x) == 0:
         return math.nan, math.nan, math.nan
     m = float(x.mean())
@@ -47,8 +52,7 @@ def welch_difference(a: Iterable[float], b: Iterable[float], level: float = 0.95
     """
     from scipy import stats
 
-    x = np.asarray([v for v in a if v is not None and not math.isnan(v)], dtype=float)
-    y = np.asarray([v for v in b if v is not None and not math.isnan(v)], dtype=float)
+    x, y = _present(a), _present(b)
     if len(x) == 0 or len(y) == 0:
         return math.nan, math.nan, math.nan
     m = float(x.mean() - y.mean())
@@ -80,11 +84,12 @@ def stratified_welch_difference(strata: Iterable[tuple[Iterable[float], Iterable
         return math.nan, math.nan, math.nan, 0
     k = len(diffs)
     m = float(np.mean(diffs))
-    var = sum(v for v, _ in terms) / k**2
+    total = sum(v for v, _ in terms)
+    var = total / k**2
     den = sum(v**2 / df for v, df in terms)
     if var == 0.0 or den == 0.0:
         return m, m, m, n_values
-    df = (sum(v for v, _ in terms)) ** 2 / den
+    df = total**2 / den
     half = float(stats.t.ppf(0.5 + level / 2, df) * math.sqrt(var))
     return m, m - half, m + half, n_values
 

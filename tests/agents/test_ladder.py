@@ -160,8 +160,9 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert not ladder.shares_beds("spec-bed@1s", "fast-4s@1s")
     assert not ladder.shares_beds("box-20@1s", "spec-bed@1s")
     assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
+    fast_family = ladder.bed_family(runs["fast-4s"])
     for name, r in runs.items():  # same family = the same bed geometry
-        assert (r.beds == "fast") == (r.preset.bed == dem.get_preset("fast").bed), name
+        assert (ladder.bed_family(r) == fast_family) == (r.preset.bed == dem.get_preset("fast").bed), name
     # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
     rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
     cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
