@@ -276,12 +276,9 @@ def bed_family(run: Run) -> str:
     and time-step runs re-settle ``fast``'s: the same grains); runs of different families
     (another box) have independent beds.
     """
-    from shake_env.bed_cache import bed_base, bed_key
+    from shake_env.bed_cache import bed_key, root_preset
 
-    p = run.preset
-    while (base := bed_base(p)) is not None:
-        p = base
-    return bed_key(p)
+    return bed_key(root_preset(run.preset))
 
 
 def shares_beds(rung_a: str, rung_b: str, run_table: dict[str, Run] | None = None) -> bool:
@@ -353,6 +350,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """
     import shake_env
     from dem import ENGINE_HASH
+    from shake_env.bed_cache import bed_digest
     from shake_env.plots import write_series
     from shake_env.scenarios import Scenario
 
@@ -386,9 +384,65 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
             )
     except shake_env.DemError as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:400], failure=failure_label(exc))
+    # which grains the run started from: rows of the same bed family pair only on equal digests
+    row["bed_digest"] = bed_digest(preset, task["seed"], task["cache_dir"])
     row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
+
+
+UNVERIFIED = "unverified:"
+"""Prefix of the ``bed_digest`` that :func:`backfill_bed_digests` gives rows it cannot tie to a bed here."""
+
+
+def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, Run] | None = None,
+                         progress: bool = True) -> dict[str, int]:
+    """Give the rows of ``<out>/results.csv`` stored without a ``bed_digest`` one; returns counts.
+
+    A bed seed does not name the same grains on every machine (deposition is chaotic and
+    round-off differs between CPUs), so a row made elsewhere may not be on this machine's bed.
+    A row gets this machine's :func:`shake_env.bed_cache.bed_digest` only where its run's bed
+    here (built if needed: a stiff rung re-settles for minutes) has the row's
+    ``bed_effective_density`` to the last bit. Otherwise it gets
+    ``unverified:<that density>``: equal only for rows of the same run and seed made from one
+    bed elsewhere, so those still pair with each other (the Ring and the No-ring of one rung)
+    and with nothing else. Rows of runs not in the table are left alone.
+    """
+    from dem import observe as ob
+    from shake_env import bed_cache
+
+    from .store import ResultsStore
+
+    table = runs() if run_table is None else run_table
+    store = ResultsStore(Path(out) / "results.csv")
+    todo = [r for r in store.rows if not r.get("bed_digest") and r.get("run") in table]
+    counts = {"verified": 0, "unverified": 0, "skipped": len(store.rows) - len(todo)}
+    here: dict[tuple[str, int], tuple[float, str]] = {}
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+
+        bar = tqdm(total=len(todo), desc="bed digests", unit="row")
+    for row in sorted(todo, key=lambda r: (r["run"], int(r["seed"]))):
+        key = (row["run"], int(row["seed"]))
+        if key not in here:
+            preset = table[row["run"]].preset
+            rho = float(ob.effective_density(bed_cache.load_bed(preset, key[1], cache_dir)))
+            here[key] = (rho, bed_cache.bed_digest(preset, key[1], cache_dir))
+        rho, digest = here[key]
+        stored = row.get("bed_effective_density")
+        if stored is not None and float(stored) == rho:
+            store.update(row["eval_id"], bed_digest=digest)
+            counts["verified"] += 1
+        else:
+            mark = "none" if stored is None else repr(float(stored))
+            store.update(row["eval_id"], bed_digest=UNVERIFIED + mark)
+            counts["unverified"] += 1
+        if bar is not None:
+            bar.update(1)
+    if bar is not None:
+        bar.close()
+    return counts
 
 
 def series_file(eid: str) -> str:

@@ -28,7 +28,7 @@ import numpy as np
 
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
-from .ladder import COMPARISONS, TIME_RUNGS, series_file
+from .ladder import COMPARISONS, TIME_RUNGS, series_file, shares_beds
 from .stats import fmt_interval, interval, paired_difference, stratified_welch_difference, welch_difference
 
 COMEBACK_DEG = 10.0
@@ -106,8 +106,14 @@ def read_times(row: dict[str, Any]) -> list[float]:
     return [t for t in TIME_RUNGS if t <= row["duration"] + 1e-9]
 
 
-def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict[int, dict[str, float]]]]:
-    """``{(rung name, Gamma): {design: {seed: rung_values}}}`` over every finished evaluation."""
+def bed_id(row: dict[str, Any]) -> str | None:
+    """The row's ``bed_digest`` (which grains it started from: :func:`shake_env.bed_cache.bed_digest`)."""
+    d = row.get("bed_digest")
+    return None if d is None or d == "" else str(d)
+
+
+def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict[int, dict[str, Any]]]]:
+    """``{(rung, Gamma): {design: {seed: rung_values and "bed": bed_id}}}`` over the finished evaluations."""
     out: dict = defaultdict(lambda: defaultdict(dict))
     for row in rows:
         if row.get("status") != "ok":
@@ -117,11 +123,24 @@ def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict
             continue
         for t in read_times(row):
             name = f"{row['run']}@{t:g}s"
-            out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = rung_values(row, s, t)
+            v: dict[str, Any] = rung_values(row, s, t)
+            v["bed"] = bed_id(row)
+            out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = v
     return out
 
 
 METRICS = ("max_tilt", "abs_final_tilt", "sink", "loss")
+
+
+def other_beds(a: dict[str, dict[int, dict[str, Any]]], b: dict[str, dict[int, dict[str, Any]]]) -> int:
+    """How many (design, seed) that both rungs ran started from other grains (unequal ``bed`` digests).
+
+    A bed seed does not name the same grains everywhere: deposition is chaotic, so another
+    machine can deposit another bed for the same seed (README, determinism). Rows stored
+    without a digest on both sides count as the same bed.
+    """
+    return sum(a[d][s].get("bed") != b[d][s].get("bed")
+               for d in set(a) & set(b) for s in set(a[d]) & set(b[d]))
 
 
 def summarize(table) -> list[dict[str, Any]]:
@@ -159,8 +178,6 @@ def compare(
     which the bootstrap allows; the significant pairs are tested within each rung, on its beds.
     """
     from scipy import stats
-
-    from .ladder import shares_beds
 
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
@@ -215,7 +232,8 @@ def compare(
         "gamma": gamma,
         "designs": designs,
         "seeds": seeds,
-        "paired": shares_beds(rich, cheap),
+        "paired": shares_beds(rich, cheap) and other_beds(a, b) == 0,
+        "other_beds": other_beds(a, b),
         "tau": tau,
         "tau_lo": lo,
         "tau_hi": hi,
@@ -239,19 +257,20 @@ def paired_differences(
     difference over every shared (design, bed): a shift common to the designs, which the
     per-design test has too few beds to see. None when no design has ``min_beds`` shared beds.
 
-    Rungs that do not share beds (another box: :func:`agents.ladder.shares_beds`, which
-    ``paired=None`` asks) have nothing to pair on: there each difference is the difference of
+    Rungs that do not share beds have nothing to pair on: another box
+    (:func:`agents.ladder.shares_beds`), or rows of the same seeds that started from other
+    grains (:func:`other_beds`: another machine deposited them); ``paired=None`` asks both.
+    There there each difference is the difference of
     the two means with Welch's interval over all the beds each ran (``min_beds`` on each side),
     and ``pooled`` is the mean over designs of those differences
     (:func:`agents.stats.stratified_welch_difference`). ``paired`` in the result says which.
     """
-    from .ladder import shares_beds
-
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
         return None
+    n_other = other_beds(a, b)
     if paired is None:
-        paired = shares_beds(rich, cheap)
+        paired = shares_beds(rich, cheap) and n_other == 0
     per, pooled = [], {m: [] for m in METRICS}
     for d in sorted(set(a) & set(b)):
         if paired:
@@ -282,6 +301,7 @@ def paired_differences(
         "cheap": cheap,
         "gamma": gamma,
         "paired": paired,
+        "other_beds": n_other,
         "designs": sorted({r["design"] for r in per}),
         "n_tests": len(per),
         "n_significant": len(sig),
@@ -300,7 +320,9 @@ def contrast(
 
     Per metric (:data:`METRICS`): mean and 95 % t-interval of the paired difference. This is
     the study's foundation effect (the Ring against the flat base) rung by rung: whether a
-    rung shows it is the question the building-mass and box rungs answer.
+    rung shows it is the question the building-mass and box rungs answer. Where some of the
+    shared seeds started from other grains for the two designs (:func:`other_beds`), the
+    difference is unpaired (Welch's, over all the beds each ran) and ``paired`` is False.
     """
     out = []
     for (rung, g), by_design in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][0])):
@@ -309,11 +331,17 @@ def contrast(
         seeds = sorted(set(by_design[design]) & set(by_design[reference]))
         if len(seeds) < min_beds:
             continue
-        rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(seeds)}
+        pair = {k: by_design[k] for k in (design, reference)}
+        paired = other_beds({"d": pair[design]}, {"d": pair[reference]}) == 0
+        rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(seeds), "paired": paired}
         for m in METRICS:
-            x = {s: by_design[design][s][m] for s in seeds}
-            y = {s: by_design[reference][s][m] for s in seeds}
-            rec[m] = paired_difference(x, y)[:3]
+            if paired:
+                x = {s: by_design[design][s][m] for s in seeds}
+                y = {s: by_design[reference][s][m] for s in seeds}
+                rec[m] = paired_difference(x, y)[:3]
+            else:
+                rec[m] = welch_difference([v[m] for v in pair[design].values()],
+                                          [v[m] for v in pair[reference].values()])
         out.append(rec)
     return out
 
@@ -427,7 +455,7 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
             c["rich"],
             c["cheap"],
             len(c["designs"]),
-            len(c["seeds"]) if c["paired"] else f"{len(c['seeds'])} (independent)",
+            len(c["seeds"]) if c["paired"] else f"{len(c['seeds'])} ({_unpaired_why(c)})",
             f"{c['tau']:.2f} [{c['tau_lo']:.2f}, {c['tau_hi']:.2f}]",
             c["n_significant"],
             c["n_hold"],
@@ -447,6 +475,14 @@ def comparisons_markdown(comps: list[dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
+def _unpaired_why(c: dict[str, Any]) -> str:
+    """Why a comparison is unpaired: another box, or other grains at the same seeds."""
+    n = c.get("other_beds", 0)
+    if n and shares_beds(c["rich"], c["cheap"]):
+        return f"other grains at the same seed in {n} runs"
+    return "independent"
+
+
 def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
     """Per comparison: significant paired differences, overlapping intervals, pooled shifts.
 
@@ -456,7 +492,7 @@ def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
     heads = ["Gamma", "richer rung", "cheaper rung", "beds", "designs", "significant of tests (chance: 5 %)",
              "intervals overlapping"] + [f"pooled {m} (cheaper - richer)" for m in METRICS]
     rows = [
-        [f"{c['gamma']:g}", c["rich"], c["cheap"], "shared" if c["paired"] else "independent (Welch)",
+        [f"{c['gamma']:g}", c["rich"], c["cheap"], "shared" if c["paired"] else f"{_unpaired_why(c)} (Welch)",
          len(c["designs"]),
          f"{c['n_significant']} of {c['n_tests']}", f"{c['n_overlap']} of {c['n_tests']}"]
         + [_ci(c["pooled"][m][:3]) for m in METRICS]
@@ -480,9 +516,10 @@ def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
 
 def contrast_markdown(recs: list[dict[str, Any]], design: str = "ring", reference: str = "no-ring") -> str:
     """One row per rung: ``design - reference`` of every metric with its interval."""
-    heads = ["Gamma", "rung", "shared beds"] + [f"{design} - {reference}: {m}" for m in METRICS]
-    return _markdown(heads, [[f"{r['gamma']:g}", r["rung"], r["beds"]] + [_ci(r[m]) for m in METRICS]
-                             for r in recs])
+    heads = ["Gamma", "rung", "beds"] + [f"{design} - {reference}: {m}" for m in METRICS]
+    return _markdown(heads, [[f"{r['gamma']:g}", r["rung"],
+                              r["beds"] if r.get("paired", True) else f"{r['beds']} (other grains: Welch)"]
+                             + [_ci(r[m]) for m in METRICS] for r in recs])
 
 
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
@@ -628,15 +665,17 @@ def write_report(out: str | Path) -> list[Path]:
         "Per design and metric, the cheaper rung minus the richer on the beds both ran (95 % "
         "Student t): how many differences exclude zero (about 5 % do by chance), how many "
         "designs' intervals overlap, and the difference pooled over the designs. Rungs in "
-        "different boxes have independent beds (column `beds`): there the difference is of the "
-        "two means, with Welch's interval, over all the beds each ran.",
+        "different boxes have independent beds (column `beds`), and so do rows whose seeds "
+        "deposited other grains (another machine: the rows' `bed_digest` differ): there the "
+        "difference is of the two means, with Welch's interval, over all the beds each ran.",
         "",
         paired_markdown(diffs) if diffs else "(no pair of rungs with 3 shared beds yet)",
         "",
         "## Ring against No-ring",
         "",
         "The study's foundation effect on each rung: Ring minus No-ring, paired on the shared beds "
-        "(95 % Student t; a single bed gives no interval).",
+        "(95 % Student t; a single bed gives no interval), or Welch's where the two designs' rows "
+        "of a seed started from other grains.",
         "",
         contrast_markdown(ring) if ring else "(no rung with both on 2 shared beds yet)",
         "",

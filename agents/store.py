@@ -135,6 +135,18 @@ class ResultsStore:
             fh.flush()
             os.fsync(fh.fileno())
 
+    def update(self, eval_id: str, **fields: Any) -> None:
+        """Set ``fields`` of a stored row and rewrite the file atomically (temp file, fsync, rename).
+
+        For bookkeeping added after a row was stored (a new column); the results themselves
+        are never edited. Unknown ``eval_id`` raises ``KeyError``.
+        """
+        if eval_id not in self._index:
+            raise KeyError(f"eval_id {eval_id!r} is not in {self.path}")
+        row = self._index[eval_id]
+        row.update({k: _parse(_format(v)) for k, v in fields.items()})
+        self._rewrite(self._header + [k for k in fields if k not in self._header])
+
     def to_pandas(self):
         """The rows as a ``pandas.DataFrame``."""
         import pandas as pd

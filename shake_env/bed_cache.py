@@ -35,6 +35,8 @@ import warnings
 import zipfile
 from pathlib import Path
 
+import numpy as np
+
 import dem
 
 CACHE_FORMAT = 1
@@ -85,6 +87,30 @@ def bed_base(preset: dem.Preset) -> dem.Preset | None:
         raise ValueError(f"preset {preset.name!r} re-settles the beds of {base.name!r} but their BedParams "
                          "differ; bed_from needs the same grains and box")
     return base
+
+
+def root_preset(preset: dem.Preset) -> dem.Preset:
+    """The preset that deposits ``preset``'s beds: ``preset`` itself, or its :func:`bed_base` chain's end."""
+    while (base := bed_base(preset)) is not None:
+        preset = base
+    return preset
+
+
+def bed_digest(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> str:
+    """Fingerprint ``"sha256:<16 hex>"`` of the deposited bed that ``(preset, seed)`` starts from.
+
+    SHA-256 of the grains' radii and positions (float64 bytes, grain order) in the settled
+    bed of :func:`root_preset` and ``seed``, built if needed. Two runs with equal digests
+    start from the same grains, so their results can be paired bed for bed. Runs on other
+    machines can get different digests for the same seed and preset: deposition is chaotic,
+    and round-off differences between CPUs or libm builds grow into other beds.
+    """
+    sim = load_bed(root_preset(preset), seed, cache_dir)
+    n = sim.n_grains
+    h = hashlib.sha256()
+    h.update(np.ascontiguousarray(sim.radius[:n], dtype=np.float64).tobytes())
+    h.update(np.ascontiguousarray(sim.pos[:n], dtype=np.float64).tobytes())
+    return "sha256:" + h.hexdigest()[:16]
 
 
 def _build_bed(preset: dem.Preset, seed: int, cache_dir, progress: bool) -> dem.Simulation:

@@ -3,7 +3,8 @@
 ``shake-env fidelity run`` runs or resumes the ladder's evaluations (every finished one is
 stored at once; Ctrl-C loses only those in flight); ``shake-env fidelity report`` writes the
 tables (``report.md``, ``summary.json``) and figures from what has finished so far, saying
-which evaluations ran and which did not.
+which evaluations ran and which did not; ``shake-env fidelity digest`` gives rows stored
+before bed digests were recorded one (:func:`agents.ladder.backfill_bed_digests`).
 """
 
 from __future__ import annotations
@@ -93,7 +94,16 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     pe.add_argument("--workers", type=int, default=None, help="parallel runs (default CPU count)")
     pe.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
     pe.set_defaults(out_default="runs/peer")
-    for q in (r, sub.add_parser("report", help="tables and figures from the finished evaluations"), pe):
+    dg = sub.add_parser(
+        "digest",
+        help="give rows stored without a bed digest one, where this machine's bed is shown to be theirs",
+        description="Rows pair between rungs only on equal bed digests. Rows stored before the "
+        "digest was recorded get this machine's where the run's bed here has the row's effective "
+        "density to the last bit, else 'unverified:<density>' (agents.ladder.backfill_bed_digests). "
+        "Builds the beds it needs (minutes per stiff bed).",
+    )
+    dg.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
+    for q in (r, sub.add_parser("report", help="tables and figures from the finished evaluations"), pe, dg):
         q.add_argument(
             "--out", type=Path, default=Path("runs/fidelity"), help="ladder folder (default runs/fidelity)"
         )
@@ -120,6 +130,14 @@ def run(args: argparse.Namespace) -> int:
         paths = ladder_report.write_report(args.out)
         for path in paths:
             print(path)
+        return 0
+    if args.action == "digest":
+        if not (args.out / "results.csv").exists():
+            print(f"shake-env fidelity: no results in {args.out}", file=sys.stderr)
+            return 1
+        c = ladder.backfill_bed_digests(args.out, args.cache_dir, progress=not args.no_progress)
+        print(f"bed digests: {c['verified']} rows on this machine's beds, {c['unverified']} unverified, "
+              f"{c['skipped']} had one or are not ladder runs")
         return 0
     table = ladder.runs()
     if args.list:

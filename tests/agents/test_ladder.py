@@ -10,7 +10,9 @@ import dem
 from agents import ladder
 from agents import ladder_report as lr
 from agents.stats import interval
+from agents.store import ResultsStore
 from shake_env import Design, Scenario, evaluate
+from shake_env.bed_cache import bed_digest
 from shake_env.cli import main as cli_main
 
 TINY = dem.get_preset("tiny")
@@ -52,12 +54,27 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
         assert at["sink"] == short["final_sink_mm"] and at["final_tilt"] == short["final_tilt_deg"]
         assert at["max_tilt"] == short["max_tilt_deg"]
         assert t[("short@0.1s", 1.0)][d][0] == at
+    # every row names the grains it started from
+    digest = bed_digest(TINY, 0, bed_cache)
+    assert digest.startswith("sha256:") and {r["bed_digest"] for r in rows} == {digest}
     man = json.loads((out / "ladder.json").read_text())
     assert set(man["runs"]) == {"long", "short"} and man["seeds"] == [0]
     paths = lr.write_report(out)
     text = (out / "report.md").read_text()
     assert "## What ran" in text and "long@0.2s" in text and all(p.exists() for p in paths)
     assert any(p.suffix == ".png" for p in paths)
+    # rows stored before digests were recorded get one back where this machine's bed is theirs;
+    # a row whose bed had another density (made on other grains) is marked unverified
+    store = ResultsStore(out / "results.csv")
+    ids = sorted(store.ids())
+    for eid in ids:
+        store.update(eid, bed_digest=None)
+    store.update(ids[0], bed_effective_density=store.get(ids[0])["bed_effective_density"] * (1 + 1e-12))
+    c = ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)
+    assert c == {"verified": 3, "unverified": 1, "skipped": 0}
+    back = {r["eval_id"]: r["bed_digest"] for r in ResultsStore(out / "results.csv").rows}
+    assert back[ids[0]].startswith(ladder.UNVERIFIED) and all(back[e] == digest for e in ids[1:])
+    assert ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)["skipped"] == 4
 
 
 def test_run_rejects_bad_read_times():
@@ -190,6 +207,37 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert "independent (Welch)" in md and "| shared |" in md
 
 
+def test_rows_on_other_grains_are_compared_unpaired():
+    # the same seeds, but one rung's bed 2 was deposited elsewhere (another digest)
+    rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0], "c": [9.0, 8.0, 9.5, 7.0]}
+    cheap = {"a": [2.0, 2.5, 4.5, 3.0], "b": [6.0, 7.5, 6.5, 5.5], "c": [9.0, 9.5, 8.5, 8.0]}
+    table = {**_full_table(rich, "rich"), **_full_table(cheap, "cheap")}
+    for rung in ("rich", "cheap"):
+        for by_seed in table[(rung, 1.0)].values():
+            for s, v in by_seed.items():
+                v["bed"] = f"sha256:{s}"
+    assert lr.paired_differences(table, "rich", "cheap", 1.0)["paired"]
+    assert lr.compare(table, "rich", "cheap", 1.0)["paired"]
+    for by_seed in table[("cheap", 1.0)].values():
+        by_seed[2]["bed"] = "sha256:elsewhere"
+    assert lr.other_beds(table[("rich", 1.0)], table[("cheap", 1.0)]) == 3  # bed 2 of each design
+    assert not lr.compare(table, "rich", "cheap", 1.0)["paired"]
+    un = lr.paired_differences(table, "rich", "cheap", 1.0)
+    assert not un["paired"] and un["other_beds"] == 3
+    rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
+    assert rec["diff"][1:] == pytest.approx((ref.low, ref.high))
+    assert "other grains at the same seed in 3 runs (Welch)" in lr.paired_markdown([un])
+    # within a rung: the two designs' rows of a seed on other grains -> Welch, not paired
+    ring = {"ring": [3.0, 5.0, 4.0, 9.0], "no-ring": [1.0, 2.0, 2.5, 2.0]}
+    t2 = _full_table(ring, "r1")
+    t2[("r1", 1.0)]["ring"][3]["bed"] = "sha256:elsewhere"
+    (rec,) = lr.contrast(t2)
+    ref = stats.ttest_ind(ring["ring"], ring["no-ring"], equal_var=False).confidence_interval()
+    assert not rec["paired"] and rec["loss"][1:] == pytest.approx((ref.low, ref.high))
+    assert "4 (other grains: Welch)" in lr.contrast_markdown([rec])
+
+
 def test_contrast_is_the_paired_difference_on_every_rung():
     ring = [3.0, 5.0, 4.0, 9.0]
     flat = [1.0, 2.0, 2.5, 2.0]
@@ -249,6 +297,8 @@ def test_cli_errors(tmp_path, capsys):
     assert cli_main(bad_design) == 2
     assert "unknown designs ['nope']" in capsys.readouterr().err
     assert cli_main(["fidelity", "report", "--out", str(tmp_path / "empty")]) == 1
+    assert cli_main(["fidelity", "digest", "--out", str(tmp_path / "empty")]) == 1
+    assert "no results in" in capsys.readouterr().err
     with pytest.raises(SystemExit):
         cli_main(["fidelity", "run", "--gammas", "0,1"])
     assert cli_main(["fidelity", "run", "--list"]) == 0
