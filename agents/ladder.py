@@ -453,6 +453,12 @@ def series_file(eid: str) -> str:
 def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg) -> None:
     """Merge what this invocation asks for into ``ladder.json`` (what the folder was asked to run)."""
     old = json.loads(path.read_text()) if path.exists() else {}
+    # what was asked, evaluation by evaluation: invocations ask for different designs and beds
+    # per run. A manifest written before this was recorded asked every run for all its
+    # gammas x designs x seeds.
+    planned = set(old.get("planned") or (
+        eval_id(r, g, d, s) for r in old.get("runs", {}) for g in old.get("gammas", [])
+        for d in old.get("designs", {}) for s in old.get("seeds", [])))
     man = {
         "runs": old.get("runs", {}),
         "gammas": old.get("gammas", []),
@@ -471,9 +477,11 @@ def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg)
             "n_grains": r.preset.bed.n_grains,
             "box_width_m": r.preset.bed.box_width,
         }
+    planned |= {eval_id(r.name, g, d, s) for r in run_list for g in gammas for d in designs for s in seeds}
     man["gammas"] = sorted(set(man["gammas"]) | {float(g) for g in gammas})
     man["seeds"] = sorted(set(man["seeds"]) | {int(s) for s in seeds})
     man["designs"].update({k: d.describe() for k, d in designs.items()})
+    man["planned"] = sorted(planned)
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text(json.dumps(man, indent=1))
 

@@ -523,8 +523,12 @@ def contrast_markdown(recs: list[dict[str, Any]], design: str = "ring", referenc
 
 
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
-    """What ran: per run and Gamma, finished / failed / planned evaluations."""
-    n_planned = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
+    """What ran: per run and Gamma, finished / failed / planned evaluations (the manifest's ``planned``)."""
+    n_all = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
+    planned: dict = defaultdict(int)
+    for eid in manifest.get("planned", []):
+        run, g = eid.split("/")[:2]
+        planned[(run, float(g[1:]))] += 1
     cnt: dict = defaultdict(lambda: [0, 0])
     walls: dict = defaultdict(list)
     for r in rows:
@@ -537,8 +541,9 @@ def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
         for g in manifest.get("gammas", []):
             ok, bad = cnt.get((run, float(g)), [0, 0])
             w = walls.get((run, float(g)))
-            table.append([run, f"{g:g}", ok, bad, n_planned, f"{np.median(w):.0f} (median)" if w else "–"])
-    heads = ["run", "Gamma", "finished", "failed", "planned (designs x beds)", "wall s per evaluation"]
+            n = planned[(run, float(g))] if "planned" in manifest else n_all
+            table.append([run, f"{g:g}", ok, bad, n, f"{np.median(w):.0f} (median)" if w else "–"])
+    heads = ["run", "Gamma", "finished", "failed", "planned", "wall s per evaluation"]
     return _markdown(heads, table)
 
 

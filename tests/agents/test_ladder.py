@@ -59,6 +59,7 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     assert digest.startswith("sha256:") and {r["bed_digest"] for r in rows} == {digest}
     man = json.loads((out / "ladder.json").read_text())
     assert set(man["runs"]) == {"long", "short"} and man["seeds"] == [0]
+    assert man["planned"] == sorted(r["eval_id"] for r in rows)
     paths = lr.write_report(out)
     text = (out / "report.md").read_text()
     assert "## What ran" in text and "long@0.2s" in text and all(p.exists() for p in paths)
@@ -75,6 +76,21 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     back = {r["eval_id"]: r["bed_digest"] for r in ResultsStore(out / "results.csv").rows}
     assert back[ids[0]].startswith(ladder.UNVERIFIED) and all(back[e] == digest for e in ids[1:])
     assert ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)["skipped"] == 4
+
+
+def test_manifest_keeps_what_each_invocation_asked(tmp_path):
+    table = ladder.runs()
+    path = tmp_path / "ladder.json"
+    # a manifest from before 'planned' was recorded asked every run for all of it
+    path.write_text(json.dumps({"runs": {"dt-25": {}}, "gammas": [1.0], "seeds": [0, 1],
+                                "designs": {"a": "", "b": ""}}))
+    designs = ladder.design_set()
+    ladder._write_manifest(path, [table["fast-4s"]], [1.0], [5], {"ring": designs["ring"]}, 80.0)
+    man = json.loads(path.read_text())
+    old = [f"dt-25/G1/{d}/s{s}" for d in "ab" for s in (0, 1)]
+    assert man["planned"] == sorted([*old, "fast-4s/G1/ring/s5"])
+    md = lr.coverage_markdown([], man)
+    assert "| dt-25 | 1 | 0 | 0 | 4 |" in md and "| fast-4s | 1 | 0 | 0 | 1 |" in md
 
 
 def test_run_rejects_bad_read_times():
