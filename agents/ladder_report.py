@@ -173,9 +173,11 @@ def compare(
     resampled jointly for every design and both rungs), the pairs significant on the richer rung
     (paired t-test on the shared beds, p < ``alpha``) and how many of them the cheaper rung
     orders the same way (and how many it also finds significant); None when fewer than 3 designs
-    or 3 shared beds. Rungs with independent beds (another box, ``paired`` False in the result)
-    are matched by bed number: the resampled pairs are then independent draws of the two rungs,
-    which the bootstrap allows; the significant pairs are tested within each rung, on its beds.
+    or 3 shared beds. Rungs with independent beds (another box, or rows of a seed that started
+    from other grains: :func:`other_beds`, counted in ``other_beds``; ``paired`` False in the
+    result) are matched by bed number: the resampled pairs are then independent draws of the
+    two rungs, which the bootstrap allows; the significant pairs are tested within each rung,
+    on its beds.
     """
     from scipy import stats
 
@@ -188,6 +190,7 @@ def compare(
     seeds = sorted(set.intersection(*[set(a[d]) & set(b[d]) for d in designs]))
     if len(seeds) < 3:
         return None
+    n_other = other_beds(a, b)
     la = np.array([[a[d][s]["loss"] for s in seeds] for d in designs])  # (designs, beds)
     lb = np.array([[b[d][s]["loss"] for s in seeds] for d in designs])
 
@@ -232,8 +235,8 @@ def compare(
         "gamma": gamma,
         "designs": designs,
         "seeds": seeds,
-        "paired": shares_beds(rich, cheap) and other_beds(a, b) == 0,
-        "other_beds": other_beds(a, b),
+        "paired": shares_beds(rich, cheap) and n_other == 0,
+        "other_beds": n_other,
         "tau": tau,
         "tau_lo": lo,
         "tau_hi": hi,
@@ -260,8 +263,8 @@ def paired_differences(
     Rungs that do not share beds have nothing to pair on: another box
     (:func:`agents.ladder.shares_beds`), or rows of the same seeds that started from other
     grains (:func:`other_beds`: another machine deposited them); ``paired=None`` asks both.
-    There there each difference is the difference of
-    the two means with Welch's interval over all the beds each ran (``min_beds`` on each side),
+    There each difference is the difference of the two means with Welch's interval over all
+    the beds each ran (``min_beds`` on each side),
     and ``pooled`` is the mean over designs of those differences
     (:func:`agents.stats.stratified_welch_difference`). ``paired`` in the result says which.
     """
