@@ -418,6 +418,7 @@ def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, R
     todo = [r for r in store.rows if not r.get("bed_digest") and r.get("run") in table]
     counts = {"verified": 0, "unverified": 0, "skipped": len(store.rows) - len(todo)}
     here: dict[tuple[str, int], tuple[float, str]] = {}
+    changes: dict[str, dict[str, str]] = {}
     bar = None
     if progress:
         from tqdm.auto import tqdm
@@ -432,16 +433,18 @@ def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, R
         rho, digest = here[key]
         stored = row.get("bed_effective_density")
         if stored is not None and float(stored) == rho:
-            store.update(row["eval_id"], bed_digest=digest)
+            changes[row["eval_id"]] = {"bed_digest": digest}
             counts["verified"] += 1
         else:
             mark = "none" if stored is None else repr(float(stored))
-            store.update(row["eval_id"], bed_digest=UNVERIFIED + mark)
+            changes[row["eval_id"]] = {"bed_digest": UNVERIFIED + mark}
             counts["unverified"] += 1
         if bar is not None:
             bar.update(1)
     if bar is not None:
         bar.close()
+    if changes:
+        store.update(changes)  # one rewrite of the file, not one per row
     return counts
 
 

@@ -139,8 +139,12 @@ def other_beds(a: dict[str, dict[int, dict[str, Any]]], b: dict[str, dict[int, d
     machine can deposit another bed for the same seed (README, determinism). Rows stored
     without a digest on both sides count as the same bed.
     """
-    return sum(a[d][s].get("bed") != b[d][s].get("bed")
-               for d in set(a) & set(b) for s in set(a[d]) & set(b[d]))
+    return sum(_unequal_beds(a[d], b[d]) for d in set(a) & set(b))
+
+
+def _unequal_beds(x: dict[int, dict[str, Any]], y: dict[int, dict[str, Any]]) -> int:
+    """How many seeds of both ``{seed: values}`` have unequal ``bed`` digests."""
+    return sum(x[s].get("bed") != y[s].get("bed") for s in set(x) & set(y))
 
 
 def summarize(table) -> list[dict[str, Any]]:
@@ -334,17 +338,14 @@ def contrast(
         seeds = sorted(set(by_design[design]) & set(by_design[reference]))
         if len(seeds) < min_beds:
             continue
-        pair = {k: by_design[k] for k in (design, reference)}
-        paired = other_beds({"d": pair[design]}, {"d": pair[reference]}) == 0
+        xs, ys = by_design[design], by_design[reference]
+        paired = _unequal_beds(xs, ys) == 0
         rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(seeds), "paired": paired}
         for m in METRICS:
             if paired:
-                x = {s: by_design[design][s][m] for s in seeds}
-                y = {s: by_design[reference][s][m] for s in seeds}
-                rec[m] = paired_difference(x, y)[:3]
+                rec[m] = paired_difference({s: xs[s][m] for s in seeds}, {s: ys[s][m] for s in seeds})[:3]
             else:
-                rec[m] = welch_difference([v[m] for v in pair[design].values()],
-                                          [v[m] for v in pair[reference].values()])
+                rec[m] = welch_difference([v[m] for v in xs.values()], [v[m] for v in ys.values()])
         out.append(rec)
     return out
 

@@ -135,17 +135,21 @@ class ResultsStore:
             fh.flush()
             os.fsync(fh.fileno())
 
-    def update(self, eval_id: str, **fields: Any) -> None:
-        """Set ``fields`` of a stored row and rewrite the file atomically (temp file, fsync, rename).
+    def update(self, changes: dict[str, dict[str, Any]]) -> None:
+        """Set fields of stored rows (``{eval_id: {column: value}}``) and rewrite the file once.
 
-        For bookkeeping added after a row was stored (a new column); the results themselves
-        are never edited. Unknown ``eval_id`` raises ``KeyError``.
+        The rewrite is atomic (temp file, fsync, rename). For bookkeeping added after a row
+        was stored (a new column); the results themselves are never edited. An unknown
+        ``eval_id`` raises ``KeyError`` before anything changes.
         """
-        if eval_id not in self._index:
-            raise KeyError(f"eval_id {eval_id!r} is not in {self.path}")
-        row = self._index[eval_id]
-        row.update({k: _parse(_format(v)) for k, v in fields.items()})
-        self._rewrite(self._header + [k for k in fields if k not in self._header])
+        missing = [e for e in changes if e not in self._index]
+        if missing:
+            raise KeyError(f"eval_id {missing[0]!r} is not in {self.path}")
+        new_keys: list[str] = []
+        for eid, fields in changes.items():
+            self._index[eid].update({k: _parse(_format(v)) for k, v in fields.items()})
+            new_keys += [k for k in fields if k not in self._header and k not in new_keys]
+        self._rewrite(self._header + new_keys)
 
     def to_pandas(self):
         """The rows as a ``pandas.DataFrame``."""

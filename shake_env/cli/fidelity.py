@@ -118,13 +118,11 @@ def run(args: argparse.Namespace) -> int:
 
     if args.action == "peer":
         return _peer(args)
+    if args.action in ("report", "digest") and not (args.out / "results.csv").exists():
+        print(f"shake-env fidelity: no results in {args.out} (run 'shake-env fidelity run' first)",
+              file=sys.stderr)
+        return 1
     if args.action == "report":
-        if not (args.out / "results.csv").exists():
-            print(
-                f"shake-env fidelity: no results in {args.out} (run 'shake-env fidelity run' first)",
-                file=sys.stderr,
-            )
-            return 1
         from agents import ladder_report
 
         paths = ladder_report.write_report(args.out)
@@ -132,9 +130,6 @@ def run(args: argparse.Namespace) -> int:
             print(path)
         return 0
     if args.action == "digest":
-        if not (args.out / "results.csv").exists():
-            print(f"shake-env fidelity: no results in {args.out}", file=sys.stderr)
-            return 1
         c = ladder.backfill_bed_digests(args.out, args.cache_dir, progress=not args.no_progress)
         print(f"bed digests: {c['verified']} rows on this machine's beds, {c['unverified']} unverified, "
               f"{c['skipped']} had one or are not ladder runs")

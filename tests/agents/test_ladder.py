@@ -68,9 +68,12 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     # a row whose bed had another density (made on other grains) is marked unverified
     store = ResultsStore(out / "results.csv")
     ids = sorted(store.ids())
-    for eid in ids:
-        store.update(eid, bed_digest=None)
-    store.update(ids[0], bed_effective_density=store.get(ids[0])["bed_effective_density"] * (1 + 1e-12))
+    with pytest.raises(KeyError, match="nope"):  # checked before any row changes
+        store.update({ids[0]: {"bed_digest": None}, "nope": {"bed_digest": None}})
+    assert store.get(ids[0])["bed_digest"] == digest
+    store.update({eid: {"bed_digest": None} for eid in ids})
+    moved = store.get(ids[0])["bed_effective_density"] * (1 + 1e-12)
+    store.update({ids[0]: {"bed_effective_density": moved}})
     c = ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)
     assert c == {"verified": 3, "unverified": 1, "skipped": 0}
     back = {r["eval_id"]: r["bed_digest"] for r in ResultsStore(out / "results.csv").rows}
