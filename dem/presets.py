@@ -5,14 +5,14 @@
 - ``fast``: the fidelity reference of design search (one evaluation ~35 s here).
 - ``fast-dt25``: ``fast`` at dt = t_c/25, on ``fast``'s beds re-settled: the default for design
   search (one evaluation ~18 s here), backed by the fidelity ladder's ``dt-25`` rung.
-- ``tiny``: tests and smoke runs (one evaluation <= 5 s here after compilation).
+- ``tiny``: tests and smoke runs at the design-search step t_c/25 (one evaluation ~3 s).
 - ``strict``: the ``fast`` bed and shaking at the stiffness that keeps the largest overlap
   below 1 % of r_min at Gamma = 1.5 (measured), for checking ``fast``'s results.
 
 Softer presets keep the contact law's form and every dimensionless ratio the study fixes:
 k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3, the restitution coefficient of every pair
 (gamma_n rescaled with sqrt(k_n), :func:`dem.params.rescale_damping`), dt = t_c/50, the
-grain size distribution and density (``fast-dt25`` also doubles dt, see its ``trades``).
+grain size distribution and density (``fast-dt25`` and ``tiny`` double dt, see their ``trades``).
 What they change is written in each preset's ``trades`` and measured by ``python -m dem.bench --presets``.
 """
 
@@ -74,14 +74,20 @@ FAST = make_preset(
            "offers AR <= 1.65 on this preset. The overlap guard is 35% of r_min",
     max_overlap_ratio=0.35, settle_max_time=5.0, body_settle_max_time=2.0)
 
+SEARCH_STEPS_PER_CONTACT = 25
+"""Time steps per contact time of the design-search preset (the study's 50, halved)."""
+
 TINY = make_preset(
     "tiny", 4.0e3, BedParams(300, 1.0e-3, 1.5e-3, 1050.0, 0.10, 0.05),
     ShakeParams(gamma=1.0, frequency=5.0, duration=0.2, ramp_periods=0.5),
-    description="Tests and smoke runs: kn = 4e3 N/m (dt = 1.5e-6 s), 300 grains in a 10 cm "
-                "box (bed ~2 cm deep), 0.2 s of shaking (one period, half of it ramp).",
-    trades="kn 3000x softer (overlaps of a few % of r_min), a bed shallower than the "
-           "intruder is tall, one period: for code paths, not for physics",
-    max_overlap_ratio=0.35, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=1.0)
+    description="Tests and smoke runs: kn = 4e3 N/m at the design-search step dt = t_c/25 "
+                "(2.9e-6 s), 300 grains in a 10 cm box (bed ~2 cm deep), 0.2 s of shaking (one "
+                "period, half of it ramp).",
+    trades="kn 3000x softer (overlaps of a few % of r_min), dt = t_c/25 as the default preset "
+           "fast-dt25 (half the study's steps per contact), a bed shallower than the intruder "
+           "is tall, one period: for code paths, not for physics",
+    max_overlap_ratio=0.35, steps_per_contact=SEARCH_STEPS_PER_CONTACT, ke_threshold=1e-7,
+    settle_max_time=5.0, body_settle_max_time=1.0)
 
 STRICT = make_preset(
     "strict", 4.0e6, FAST.bed, FAST.shake,
@@ -98,9 +104,6 @@ STRICT = make_preset(
            "intervals (pooled max |tilt| 3.9 [-2.7, 10.6] deg higher, sink 0.3 [-0.6, 1.2] mm "
            "lower, Welch; overlaps 0.18-0.46 % of r_min). The overlap guard is 10 % of r_min",
     max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
-
-SEARCH_STEPS_PER_CONTACT = 25
-"""Time steps per contact time of the design-search preset (the study's 50, halved)."""
 
 FAST_DT25 = FAST.replace(
     name="fast-dt25",

@@ -9,13 +9,13 @@ from agents.store import ResultsStore
 
 
 def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
-    cfg = BenchConfig(preset="tiny", methods=("random", "cma"), racing=("none", "halving"), budget=2,
+    # one method (the bench runs every method through the same loop), raced and not raced
+    cfg = BenchConfig(preset="tiny", methods=("random",), racing=("none", "halving"), budget=2,
                       popsize=2, bed_seeds=(0, 1, 2), held_out=(7, 8), workers=0, cache_dir=bed_cache,
                       out=str(tmp_path / "bench"), progress=False)
     res = run(cfg)
     rows = {(r["method"], r["racing"]): r for r in res["rows"]}
-    assert set(rows) == {("random", "none"), ("random", "halving"), ("cma", "none"), ("cma", "halving"),
-                         ("no-ring", ""), ("ring", "")}
+    assert set(rows) == {("random", "none"), ("random", "halving"), ("no-ring", ""), ("ring", "")}
     held = ResultsStore(tmp_path / "bench" / "held-out" / "results.csv").rows
     assert {int(r["seed"]) for r in held} == {7, 8}  # only held-out beds
     for key in [k for k in rows if k[1]]:
@@ -28,7 +28,7 @@ def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
     assert rows[("random", "halving")]["search_sims"] <= rows[("random", "none")]["search_sims"] == 6
     # the references' search runs were simulated once and shared
     first = ResultsStore(tmp_path / "bench" / "random-none" / "results.csv").rows
-    other = ResultsStore(tmp_path / "bench" / "cma-halving" / "results.csv").rows
+    other = ResultsStore(tmp_path / "bench" / "random-halving" / "results.csv").rows
     ref = {r["eval_id"]: r["pid"] for r in first if r["eval_id"].startswith("ref-")}
     assert ref and all(r["pid"] == ref[r["eval_id"]] for r in other if r["eval_id"] in ref)
     assert "held-out loss" in res["markdown"].read_text()

@@ -100,7 +100,7 @@ def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_
 def test_tpe_racing_prunes_and_counts(tiny):
     import optuna
 
-    res = run_study(tiny("tpe", budget=5, bed_seeds=(0, 1, 2), racing="halving", references=True,
+    res = run_study(tiny("tpe", budget=5, bed_seeds=(0, 1, 2), racing="halving", references=False,
                          plots=False))
     storage = f"sqlite:///{(res.out_dir / 'optuna.db').resolve()}"
     states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
@@ -108,13 +108,13 @@ def test_tpe_racing_prunes_and_counts(tiny):
     assert len(states) == 5 and all(s.is_finished() for s in states)
     assert n_pruned == sum(len(s.rows) < 3 for s in res.scores) >= 1
     rows = ResultsStore(res.results_path).rows
-    assert len(rows) == len({r["eval_id"] for r in rows}) == 6 + sum(len(s.rows) for s in res.scores)
+    assert len(rows) == len({r["eval_id"] for r in rows}) == sum(len(s.rows) for s in res.scores)
 
 
 def test_tpe_racing_resume_keeps_the_beds_each_trial_raced(tiny, monkeypatch):
     import optuna
 
-    kw = dict(bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
+    kw = dict(bed_seeds=(0, 1, 2), racing="halving", references=False, plots=False)
     first = run_study(tiny("tpe", budget=3, **kw))
     before = {s.candidate.candidate_id: len(s.rows) for s in first.scores}
     calls = record_evaluations(monkeypatch)

@@ -162,13 +162,17 @@ def test_tiled_bed_is_dense_and_has_n_grains():
 
 @pytest.mark.skipif(L.lammps_binary() is None, reason="LAMMPS not installed (extra [bench])")
 def test_same_kinetic_energy_as_lammps(tmp_path):
-    """A settled tiny bed shaken 6000 steps: the kinetic energy history agrees (same law)."""
+    """A settled tiny bed shaken 3000 steps (9 ms): the kinetic energy history agrees (same law).
+
+    The two engines' round-off differences grow as the grains' trajectories part (chaos): the
+    relative KE difference is ~3e-6 after 9 ms and ~1e-2 after 18 ms, so the check stops at 9 ms.
+    """
     p = dem.get_preset("tiny")
     settled = dem.prepare_bed(p, seed=1)
     n = settled.n_grains
     pos, rad, vel = settled.pos[:n].copy(), settled.radius[:n].copy(), settled.vel[:n].copy()
     omega = settled.omega[:n].copy()
-    run = L.LammpsRun(6000, 1000, p.shake.amplitude, p.shake.frequency, p.bed.box_width)
+    run = L.LammpsRun(3000, 500, p.shake.amplitude, p.shake.frequency, p.bed.box_width)
     L.write_data(tmp_path / "bed.data", pos, rad, p.bed.density, _box(p, pos), vel, omega)
     res = L.run(tmp_path, L.input_script("bed.data", p.contact, p.solver, run))
     sim = dem.Simulation(p.contact, p.bed, p.solver, pos, rad, vel)
@@ -177,7 +181,7 @@ def test_same_kinetic_energy_as_lammps(tmp_path):
     assert math.isclose(res.total_mass, float(sim.mass.sum()), rel_tol=1e-12)
     sim.set_wall_motion(bench.WiggleMotion(p.shake.amplitude, p.shake.frequency))
     ke = [sim.kinetic_energy()]
-    sim.advance(6000, callback=lambda s: ke.append(s.kinetic_energy()), every=1000)
+    sim.advance(3000, callback=lambda s: ke.append(s.kinetic_energy()), every=500)
     lk = res.thermo[:, 1] + res.thermo[:, 2]
     assert ke[-1] > 3 * ke[0], "the shaking must have put energy into the bed"
     np.testing.assert_allclose(ke, lk, rtol=1e-3)

@@ -3,8 +3,8 @@
 Contract (SPEC sections 3 and 8): softer presets keep the contact law's form and every
 dimensionless ratio: k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3 for grains and walls,
 the restitution coefficient of every pair (the study's gamma_n = 12 1/s at 1.2e7 N/m,
-rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff (``fast-dt25``:
-t_c/25), and the grain size distribution and density.
+rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff (``fast-dt25``
+and ``tiny``: t_c/25), and the grain size distribution and density.
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ import pytest
 import dem
 
 PAPER = dem.get_preset("paper")
-STEPS_PER_CONTACT = {"fast-dt25": 25}
+STEPS_PER_CONTACT = {"fast-dt25": 25, "tiny": 25}
 """Presets whose dt is not the study's t_c/50 (each says so in its ``trades``)."""
 
 
