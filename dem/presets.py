@@ -5,6 +5,8 @@
 - ``fast``: the fidelity reference of design search (one evaluation ~35 s here).
 - ``fast-dt25``: ``fast`` at dt = t_c/25, on ``fast``'s beds re-settled: the default for design
   search (one evaluation ~18 s here), backed by the fidelity ladder's ``dt-25`` rung.
+- ``fast-kn1.2e5``: ``fast`` at 10x its stiffness on fast's beds re-settled, for checking the
+  Ring's tilt (and any claim ``fast`` may under-read): the ladder's ``kn-1.2e5`` rung.
 - ``tiny``: tests and smoke runs at the design-search step t_c/25 (one evaluation ~3 s).
 - ``strict``: the ``fast`` bed and shaking at the stiffness that keeps the largest overlap
   below 1 % of r_min at Gamma = 1.5 (measured), for checking ``fast``'s results.
@@ -130,7 +132,23 @@ FAST_DT25 = FAST.replace(
 """``fast`` at twice the time step; ``extra["bed_from"]`` (read by shake_env's bed cache) makes
 its bed of seed s fast's bed s re-settled, so the two presets compare on the same grains."""
 
-PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, TINY, STRICT)}
+FAST_KN = make_preset(
+    "fast-kn1.2e5", 1.2e5, FAST.bed, FAST.shake,
+    description="For checking a claim about a foundation's tilt that fast may under-read (the "
+                "Ring's): the fast bed and shaking (1000 grains, 12 cm box, 1 s) at kn = 1.2e5 "
+                "N/m (10x fast's, dt = t_c/50 = 2.7e-7 s), on fast's beds re-settled (bed seed s "
+                "is fast's bed s). The fidelity ladder's kn-1.2e5 rung, bitwise.",
+    trades="everything fast trades but a 10x stiffer contact (kn 100x softer than the study); "
+           "one evaluation ~2.5x fast's. On the fidelity ladder (Gamma = 1, 1 s, docs/fidelity.md) "
+           "it keeps the order of the 8 designs (tau 0.86 [0.50, 1.00] against fast) and tilts "
+           "the Ring like the stiffer strict (max |tilt| 24.5 [17.8, 31.2] deg on 12 beds against "
+           "27.1 [22.4, 31.8] on 6; fast 16.7 [11.5, 21.8]), so the Ring tilts more than the "
+           "No-ring here (+10.6 [3.4, 17.8] deg) and not on fast. The overlap guard is 35% of r_min",
+    max_overlap_ratio=FAST.solver.max_overlap_ratio, settle_max_time=FAST.settle_max_time,
+    body_settle_max_time=FAST.body_settle_max_time, extra={"bed_from": FAST})
+"""``fast`` at k_n = 1.2e5 N/m on fast's beds re-settled: the ladder's ``kn-1.2e5`` rung as a preset."""
+
+PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, FAST_KN, TINY, STRICT)}
 
 
 def steps_per_contact(preset: Preset) -> float:

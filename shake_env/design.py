@@ -345,16 +345,17 @@ class Design:
 PRESET_ASPECT_RATIO: dict[str, tuple[float, float]] = {
     "fast": (0.5, 1.65),
     "fast-dt25": (0.5, 1.65),
+    "fast-kn1.2e5": (0.5, 1.65),
     "strict": (0.5, 1.65),
     "tiny": (0.5, 2.0),
     "paper": (0.5, 2.0),
 }
 """Default aspect-ratio range of the design action per preset, so that the side walls do not decide
-outcomes. ``fast``, ``fast-dt25`` and ``strict`` (12 cm box): up to 1.65, the tallest design the
-fidelity ladder ran there (``lhs-1``, AR 1.655, Gamma = 1; docs/fidelity.md), where a side wall stopped
-1 of 6 runs of a building that toppled on all 6 beds by 4 s anyway; taller designs are unmeasured with the
-study's mass (with the old, 2.5x heavier one, AR 2 fell into a wall in 6 of 8 runs). ``tiny`` exists
-for code paths; ``paper`` has the 30 cm box. Other presets get ``ASPECT_RATIO_RANGE``."""
+outcomes. ``fast``, ``fast-dt25``, ``fast-kn1.2e5`` and ``strict`` (12 cm box): up to 1.65, the tallest
+design the fidelity ladder ran there (``lhs-1``, AR 1.655, Gamma = 1; docs/fidelity.md), where a side
+wall stopped 1 of 6 runs of a building that toppled on all 6 beds by 4 s anyway; taller designs are
+unmeasured with the study's mass (with the old, 2.5x heavier one, AR 2 fell into a wall in 6 of 8 runs).
+``tiny`` exists for code paths; ``paper`` has the 30 cm box. Other presets get ``ASPECT_RATIO_RANGE``."""
 
 
 def default_aspect_ratio_range(preset: str | None) -> tuple[float, float]:

@@ -322,3 +322,19 @@ def test_cli_errors(tmp_path, capsys):
         cli_main(["fidelity", "run", "--gammas", "0,1"])
     assert cli_main(["fidelity", "run", "--list"]) == 0
     assert "fast-4s" in capsys.readouterr().out
+
+
+def test_the_check_preset_is_the_ladders_stiffness_rung():
+    """``fast-kn1.2e5`` (the preset for checking the Ring's tilt) is the ``kn-1.2e5`` rung: same
+    contact law, step, bed and shaking, and the same re-settled beds (equal cache keys)."""
+    import dataclasses
+
+    from shake_env.bed_cache import bed_base, bed_key
+    from shake_env.design import default_aspect_ratio_range
+
+    preset, rung = dem.get_preset("fast-kn1.2e5"), ladder.runs()["kn-1.2e5"].preset
+    differ = {f.name for f in dataclasses.fields(preset) if getattr(preset, f.name) != getattr(rung, f.name)}
+    assert differ == {"name", "description", "trades"}
+    assert bed_key(preset) == bed_key(rung) and bed_base(preset) is dem.get_preset("fast")
+    assert preset.contact.kn == 10 * dem.get_preset("fast").contact.kn
+    assert default_aspect_ratio_range("fast-kn1.2e5") == default_aspect_ratio_range("fast")
