@@ -7,7 +7,7 @@
   search (one evaluation ~18 s here), backed by the fidelity ladder's ``dt-25`` rung.
 - ``fast-kn1.2e5``: ``fast`` at 10x its stiffness on fast's beds re-settled, for checking the
   Ring's tilt (and any claim ``fast`` may under-read): the ladder's ``kn-1.2e5`` rung.
-- ``tiny``: tests and smoke runs at the design-search step t_c/25 (one evaluation ~3 s).
+- ``tiny``: tests and smoke runs at the design-search step t_c/25 (one evaluation a few seconds).
 - ``strict``: the ``fast`` bed and shaking at the stiffness that keeps the largest overlap
   below 1 % of r_min at Gamma = 1.5 (measured), for checking ``fast``'s results.
 
