@@ -61,8 +61,8 @@ FAST = make_preset(
            "docs/fidelity.md) kn = 1.2e5 keeps the designs' order (tau 0.86 [0.50, 1.00], 8 "
            "designs x 6 beds, 0 of 32 differences significant) and strict gives fast's "
            "sinks and the No-ring's tilts within their intervals, while the Ring tilts more on "
-           "strict (max |tilt| 27 vs 17 deg, -10.5 [-16.8, -4.1] on 6 and 12 beds, 3 of 8 "
-           "differences significant, all the Ring's): fast under-tilts the Ring; "
+           "strict (max |tilt| 26 vs 17 deg, -8.9 [-15.7, -2.1] on 7 and 12 beds, 1 of 8 "
+           "differences significant, the Ring's max |tilt|): fast under-tilts the Ring; "
            "box 12 cm instead of 30 cm, bed ~5 cm instead of 8 cm; 5 periods instead of 40, so "
            "h and theta are early-time values: on the fidelity ladder (docs/fidelity.md, Gamma = 1, "
            "8 designs x 6 beds, the study's literal building mass) tilts keep growing after 1 s "
@@ -142,7 +142,7 @@ FAST_KN = make_preset(
            "one evaluation ~2.5x fast's. On the fidelity ladder (Gamma = 1, 1 s, docs/fidelity.md) "
            "it keeps the order of the 8 designs (tau 0.86 [0.50, 1.00] against fast) and tilts "
            "the Ring like the stiffer strict (max |tilt| 24.5 [17.8, 31.2] deg on 12 beds against "
-           "27.1 [22.4, 31.8] on 6; fast 16.7 [11.5, 21.8]), so the Ring tilts more than the "
+           "25.6 [20.2, 30.9] on 7; fast 16.7 [11.5, 21.8]), so the Ring tilts more than the "
            "No-ring here (+10.6 [3.4, 17.8] deg) and not on fast. The overlap guard is 35% of r_min",
     max_overlap_ratio=FAST.solver.max_overlap_ratio, settle_max_time=FAST.settle_max_time,
     body_settle_max_time=FAST.body_settle_max_time, extra={"bed_from": FAST})
