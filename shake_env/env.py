@@ -94,7 +94,7 @@ class FoundationDesignEnv(gym.Env):
     building's own 1 mm thickness) on a 12 cm wide, ~5 cm deep bed, 1000x softer than the study
     (at 10x and 330x that stiffness the designs keep their order at 1 s, but the Ring tilts ~10
     degrees more than on ``fast``, as it does on ``fast-dt25``: on ``fast`` the Ring and No-ring
-    tilt alike, on the stiffer rungs and the default preset the Ring tilts 10-14 degrees more;
+    tilt alike, on the stiffer rungs and the default preset the Ring tilts 9-14 degrees more;
     ``preset="fast-kn1.2e5"``, the ladder's 10x stiffer rung, is the one to check a Ring claim on).
     In the study's 30 cm, ~8 cm deep bed the No-ring and Ring tilt alike at 1 s and sink about a
     third deeper; by 8 s both tilt 50-60 degrees there (2 beds). docs/fidelity.md says which of
