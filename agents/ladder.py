@@ -216,7 +216,8 @@ def runs() -> dict[str, Run]:
         Run(
             "kn-1.2e5",
             "stiffness",
-            _stiffer("ladder-kn1.2e5", 1.2e5, fast.solver.max_overlap_ratio),
+            # the preset itself (one definition); the rung's rows keep their preset name
+            dem.get_preset("fast-kn1.2e5").replace(name="ladder-kn1.2e5"),
             1.0,
             note="kn = 1.2e5 N/m on fast's beds re-settled",
         ),

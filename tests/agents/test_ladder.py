@@ -334,7 +334,7 @@ def test_the_check_preset_is_the_ladders_stiffness_rung():
 
     preset, rung = dem.get_preset("fast-kn1.2e5"), ladder.runs()["kn-1.2e5"].preset
     differ = {f.name for f in dataclasses.fields(preset) if getattr(preset, f.name) != getattr(rung, f.name)}
-    assert differ == {"name", "description", "trades"}
+    assert differ == {"name"}
     assert bed_key(preset) == bed_key(rung) and bed_base(preset) is dem.get_preset("fast")
     assert preset.contact.kn == 10 * dem.get_preset("fast").contact.kn
     assert default_aspect_ratio_range("fast-kn1.2e5") == default_aspect_ratio_range("fast")
