@@ -1,4 +1,4 @@
-"""agents: design studies on ``shake_env`` (black-box optimisers, SB3 agents, the study's campaign).
+"""agents: design studies on ``shake_env`` (black-box optimisers, racing over beds, SB3 agents).
 
 One file per method, each configured by one dataclass (CleanRL style):
 
@@ -6,15 +6,17 @@ One file per method, each configured by one dataclass (CleanRL style):
 - :mod:`agents.optuna_search`: Optuna TPE and GP (scalar) and NSGA-II (tilt-vs-sink Pareto front);
 - :mod:`agents.baselines`: random search and a grid;
 - :mod:`agents.sb3_train`: Stable-Baselines3 PPO and SAC on ``FoundationDesign-v0``;
-- :mod:`agents.campaign`: the study's simulation set (Gamma x reference bodies x seeds);
-- :mod:`agents.ladder`, :mod:`agents.ladder_report`: the fidelity ladder (``shake-env fidelity``);
-- :mod:`agents.peer`: one evaluation in dem and in LAMMPS (``shake-env fidelity peer``).
+- :mod:`agents.racing`: racing the designs over beds (a clearly worse one stops early).
+
+The studies of the engine and of the paper built on these (the fidelity ladder, the LAMMPS peer
+check, the campaign and the method comparison) are the package :mod:`studies`.
 
 The shared machinery is one module per concept: the study configuration (:mod:`agents.config`),
 the append-only results file (:class:`~agents.store.ResultsStore`), the evaluation pool
 (:class:`~agents.pool.EvalPool`: spawn processes, or any Dask cluster), the worker task
 (:mod:`agents.worker`), candidates and scores (:mod:`agents.scoring`), the evaluator
-(:mod:`agents.evaluator`) and the study driver (:mod:`agents.study`); :mod:`agents.common`
+(:mod:`agents.evaluator`: one simulation per built body and bed, keyed by :mod:`agents.bodies`)
+and the study driver (:mod:`agents.study`); :mod:`agents.common`
 re-exports them and documents the results file. Agents only use
 ``shake_env.evaluate`` and ``gym.make``; they never touch the DEM kernels.
 """

@@ -21,6 +21,10 @@ column                 meaning
                        ``unstable-body-wall`` (the building tilted into a side wall),
                        ``SettlingTimeout`` or ``ValueError``
 ``action_<i>``         the candidate's action vector (empty for named designs)
+``sim_key``            the simulation's key but its bed: the built body, scenario and preset
+                       (:mod:`agents.bodies`); a candidate whose body already ran on a bed
+                       reuses that row and stores none (rows without it: derived from
+                       ``design_*``)
 ``design_*``, metrics  everything ``Result.to_dict()`` returns: design fields, metrics by
                        name (``final_tilt_deg``, ``max_tilt_deg``, ``final_sink_mm``,
                        ``max_overlap_ratio``, ``wall_time_s``, ...), ``scenario``, ``seed``,

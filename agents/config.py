@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import dataclasses
 import json
 import os
@@ -11,10 +12,29 @@ from typing import Any
 
 DEFAULT_OBJECTIVES = ("final_tilt_deg", "final_sink_mm")
 DEFAULT_BED_SEEDS = (0, 1, 2, 3)
-"""Beds per design by default: 4 (the bed-to-bed noise of the loss, README "How many beds")."""
+"""Beds per design by default: 4 (the loss's bed-to-bed noise: docs/design-studies.md, "How many beds")."""
 #: Config fields that must match when a study folder is resumed (budget may grow).
 RESUME_KEYS = ("method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
                "grid_levels", "racing", "racing_min_beds")
+RULES = ("none", "wilcoxon", "halving")
+"""Racing rules over beds (:mod:`agents.racing`): none, Optuna's WilcoxonPruner, SuccessiveHalvingPruner."""
+
+
+def seed_list(text: str) -> tuple[int, ...]:
+    """Parse "0-5", "0,2,4" or "3" into a tuple of non-negative ints (the type of ``--bed-seeds`` flags)."""
+    out: list[int] = []
+    for part in text.split(","):
+        part = part.strip()
+        if not part:
+            continue
+        if "-" in part:
+            lo, hi = part.split("-", 1)
+            out.extend(range(int(lo), int(hi) + 1))
+        else:
+            out.append(int(part))
+    if not out or min(out) < 0:
+        raise argparse.ArgumentTypeError(f"seeds {text!r}: give non-negative ints like 0-5 or 0,2,4")
+    return tuple(out)
 
 
 def package_version() -> str:
@@ -48,7 +68,7 @@ class StudyConfig:
     """seed of the optimiser (sampling, CMA-ES, Optuna samplers)"""
     bed_seeds: tuple[int, ...] = DEFAULT_BED_SEEDS
     """settled beds each design is evaluated on, in this order; the loss is averaged over them
-    (default 4 beds, from the measured bed-to-bed noise: README, "How many beds")"""
+    (default 4 beds, from the measured bed-to-bed noise: docs/design-studies.md, "How many beds")"""
     racing: str = "none"
     """racing over beds (agents.racing): none, wilcoxon (WilcoxonPruner) or halving
     (SuccessiveHalvingPruner); a raced-out design stops before its last bed"""
@@ -95,8 +115,6 @@ class StudyConfig:
             raise ValueError("bed_seeds must list at least one bed seed")
         if len(set(self.bed_seeds)) != len(self.bed_seeds):
             raise ValueError(f"bed_seeds must not repeat, got {self.bed_seeds}")
-        from .racing import RULES
-
         if self.racing not in RULES:
             raise ValueError(f"racing must be one of {', '.join(RULES)}, got {self.racing!r}")
         if self.racing != "none" and self.method == "nsga2":

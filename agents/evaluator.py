@@ -1,4 +1,10 @@
-"""The evaluator: runs a candidate on every bed seed, skips finished work, stores rows at once."""
+"""The evaluator: runs a candidate on every bed seed, skips finished work, stores rows at once.
+
+One body, one evaluation: a simulation is keyed by the body the design builds (with the scenario,
+preset and bed seed, :mod:`agents.bodies`), not by the proposal. A candidate whose body has already
+run on a bed (stored, or still running for another candidate) reuses that simulation's row; the
+results file holds one row per simulation, under the candidate that first ran it.
+"""
 
 from __future__ import annotations
 
@@ -8,6 +14,7 @@ from typing import Any
 
 import numpy as np
 
+from .bodies import row_sim_key, sim_key
 from .config import StudyConfig, package_version
 from .pool import EvalPool
 from .scoring import Candidate, Score
@@ -23,14 +30,22 @@ class Evaluator:
 
     Candidates are started with :meth:`start` and collected with :meth:`poll` (asynchronous,
     for TPE) or both at once with :meth:`evaluate` (synchronous batches, for CMA-ES and the
-    baselines). Rows already in the store are reused, never recomputed.
+    baselines). Rows already in the store are reused, never recomputed, and so are the rows of
+    another candidate that builds the same body (same ``sim_key``, same bed).
     """
 
     def __init__(self, config: StudyConfig, store: ResultsStore, pool: EvalPool | None,
                  total: int | None = None, desc: str = "study"):
         self.config, self.store, self._pool = config, store, pool
         self._bar_initial = 0
-        self._pending: dict[str, list] = {}  # candidate_id -> futures still running
+        self._pending: dict[str, list] = {}  # candidate_id -> simulations (keys) still running
+        self._running: dict[tuple, Any] = {}  # simulation key -> its future
+        self._fut_keys: dict[int, tuple] = {}  # id(future) -> simulation key
+        self._by_key: dict[tuple, dict[str, Any]] = {}  # simulation key -> first stored row
+        for row in store.rows:
+            key = self._row_key(row)
+            if key is not None:
+                self._by_key.setdefault(key, row)
         self._cands: dict[str, Candidate] = {}
         self._seeds: dict[str, tuple[int, ...]] = {}  # candidate_id -> beds of its current start
         self._bar = None
@@ -65,8 +80,31 @@ class Evaluator:
         return [f"{cand.candidate_id}/s{s}" for s in (self.config.bed_seeds if seeds is None else seeds)]
 
     def stored_rows(self, cand: Candidate) -> list[dict[str, Any]]:
-        """The candidate's stored rows, in bed-seed order (beds it has not run are left out)."""
-        return [r for r in (self.store.get(e) for e in self.eval_ids(cand)) if r is not None]
+        """The candidate's stored rows, in bed-seed order (beds it has not run are left out).
+
+        A bed the candidate did not run itself gives the row of its body's simulation on that bed
+        when one is stored (another candidate that builds the same body ran it).
+        """
+        rows = (self._stored(cand, s) for s in self.config.bed_seeds)
+        return [r for r in rows if r is not None]
+
+    @staticmethod
+    def _row_key(row: dict[str, Any]) -> tuple | None:
+        key = row_sim_key(row)
+        if key is None or row.get("seed") is None:
+            return None
+        return key, int(row["seed"])
+
+    def _sim_key(self, cand: Candidate, seed: int) -> tuple:
+        """The key of the candidate's simulation on bed ``seed``: its body's, or its own ``eval_id``."""
+        task = self._task(cand, seed)
+        key = sim_key(cand.design, task["scenario"], task["preset"])
+        return (key, int(seed)) if key is not None else ("eval_id", task["eval_id"])
+
+    def _stored(self, cand: Candidate, seed: int) -> dict[str, Any] | None:
+        """The stored row of the candidate on bed ``seed``: its own, else its body's (None: not run)."""
+        row = self.store.get(f"{cand.candidate_id}/s{seed}")
+        return row if row is not None else self._by_key.get(self._sim_key(cand, seed))
 
     def _task(self, cand: Candidate, seed: int) -> dict[str, Any]:
         c = self.config
@@ -76,6 +114,9 @@ class Evaluator:
         if cand.action is not None:
             task.update({f"action_{i}": float(a) for i, a in enumerate(np.asarray(cand.action).ravel())})
         task.update(cand.extra)
+        key = sim_key(cand.design, task["scenario"], task["preset"])
+        if key is not None:
+            task["sim_key"] = key
         return task
 
     def start(self, cands: Iterable[Candidate], seeds: Sequence[int] | None = None) -> None:
@@ -86,15 +127,25 @@ class Evaluator:
                 raise ValueError(f"candidate {cand.candidate_id!r} started twice")
             self._cands[cand.candidate_id] = cand
             self._seeds[cand.candidate_id] = seeds
-            futs = []
+            keys = []
             for seed, eid in zip(seeds, self.eval_ids(cand, seeds), strict=True):
                 row = self.store.get(eid)
-                if row is None:
-                    self._progress(0)
-                    futs.append(self.pool.submit(evaluate_task, self._task(cand, seed)))
-                else:
+                if row is not None:
                     self._check_resumed(cand, row)
-            self._pending[cand.candidate_id] = futs
+                    continue
+                key = self._sim_key(cand, seed)
+                if key in self._by_key:  # its body ran on this bed: no simulation
+                    self.drop(1)
+                elif key in self._running:  # its body runs on this bed now, for another candidate
+                    self.drop(1)
+                    keys.append(key)
+                else:
+                    self._progress(0)
+                    fut = self.pool.submit(evaluate_task, self._task(cand, seed))
+                    self._running[key] = fut
+                    self._fut_keys[id(fut)] = key
+                    keys.append(key)
+            self._pending[cand.candidate_id] = keys
 
     @staticmethod
     def _check_resumed(cand: Candidate, row: dict[str, Any]) -> None:
@@ -122,12 +173,12 @@ class Evaluator:
             block: wait until at least one candidate is complete (when any is pending).
         """
         while True:
-            finished = [cid for cid, futs in self._pending.items() if not futs]
-            running = [f for futs in self._pending.values() for f in futs]
+            finished = [cid for cid, keys in self._pending.items() if not keys]
+            running = list(self._running.values())
             if finished or not running or not block:
                 for f in [f for f in running if f.done()]:
                     self._collect(f)
-                finished = [cid for cid, futs in self._pending.items() if not futs]
+                finished = [cid for cid, keys in self._pending.items() if not keys]
                 return [self._score(cid) for cid in finished]
             done, _ = self.pool.wait_any(running)
             for f in done:
@@ -136,13 +187,16 @@ class Evaluator:
     def _collect(self, fut) -> None:
         row = fut.result()
         self._store_row(row)
-        futs = self._pending[row["candidate_id"]]
-        futs[:] = [f for f in futs if f is not fut]
+        key = self._fut_keys.pop(id(fut))
+        del self._running[key]
+        self._by_key.setdefault(key, self.store.get(row["eval_id"]))
+        for keys in self._pending.values():  # every candidate waiting on this simulation
+            keys[:] = [k for k in keys if k != key]
 
     def _score(self, cid: str) -> Score:
         del self._pending[cid]
         cand = self._cands.pop(cid)
-        return Score(cand, [self.store.get(e) for e in self.eval_ids(cand, self._seeds.pop(cid))])
+        return Score(cand, [self._stored(cand, s) for s in self._seeds.pop(cid)])
 
     @property
     def n_running(self) -> int:

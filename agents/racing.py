@@ -39,9 +39,8 @@ from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
+from .config import RULES
 from .scoring import Candidate, Score
-
-RULES = ("none", "wilcoxon", "halving")
 
 
 def bed_loss(row: dict[str, Any]) -> float:

@@ -13,15 +13,14 @@ import math
 import warnings
 from collections.abc import Sequence
 from pathlib import Path
-from typing import TYPE_CHECKING, Any
+from typing import Any
 
 import numpy as np
 
+from .bodies import body_hash
+from .config import StudyConfig
 from .scoring import Score, StudyResult, pareto_front
 from .stats import fmt_interval, interval, paired_difference, verdict
-
-if TYPE_CHECKING:  # the study imports this module when it finishes; no import circle at run time
-    from .study import Study
 
 LABELS = {"final_tilt_deg": "|final tilt| (deg)", "max_tilt_deg": "max |tilt| (deg)",
           "final_sink_mm": "final sink (mm)"}
@@ -87,11 +86,33 @@ def add_intervals(summary: dict[str, Any], score: Score, refs: Sequence[Score]) 
     return summary
 
 
+def distinct_bodies(scores: Sequence[Score],
+                    references: Sequence[Score] = ()) -> list[tuple[Score, list[str]]]:
+    """One entry per distinct body among ``scores`` (:func:`agents.bodies.body_hash`), in proposal order.
+
+    Each entry is the body's score that ran the most beds (the first proposed among those) and the
+    names of the other proposals and references that built the same body (they share its
+    simulations). A candidate without a buildable design is a body of its own.
+    """
+    groups: dict[Any, list[Score]] = {}
+    for k, sc in enumerate(scores):
+        groups.setdefault(body_hash(sc.candidate.design) or ("candidate", k), []).append(sc)
+    ref_bodies = [(body_hash(r.candidate.design), r.candidate.candidate_id) for r in references]
+    out = []
+    for key, group in groups.items():
+        rep = max(group, key=lambda sc: len(sc.rows))  # max keeps the first of equals
+        same = [sc.candidate.candidate_id for sc in group if sc is not rep]
+        same += [REF_NAMES.get(cid, cid) for b, cid in ref_bodies if b is not None and b == key]
+        out.append((rep, same))
+    return out
+
+
 def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]],
                   objectives: Sequence[str]) -> str:
     """Best designs then the references, with design fields, mean +- std metrics and intervals.
 
-    With more than one bed the loss carries its 95 % interval and each best design its paired
+    A summary with ``same_body`` (the other proposals that built its body) adds a "same body as"
+    column. With more than one bed the loss carries its 95 % interval and each best design its paired
     difference to No-ring and to Ring (``add_intervals``) with the verdict.
     """
     rows = []
@@ -120,8 +141,10 @@ def results_table(best: Sequence[dict[str, Any]], refs: Sequence[dict[str, Any]]
         extra_cols = ["loss_ci", *[f"vs_{k}_text" for k in REF_KEYS.values()]]
         extra_heads = ["loss [95 % CI]", *[f"loss - {REF_NAMES[i]} [95 % CI, paired]" for i in REF_KEYS]]
     dcols = design_columns(rows)
-    cols = ["name", *dcols, "reward", *extra_cols, *[f"{k}_pm" for k in metric_cols], "n_seeds"]
-    heads = ["design", *[c.removeprefix("design_") for c in dcols], "reward", *extra_heads,
+    shared = any(r.get("same_body") for r in rows)
+    same_cols, same_heads = (["same_body"], ["same body as"]) if shared else ([], [])
+    cols = ["name", *same_cols, *dcols, "reward", *extra_cols, *[f"{k}_pm" for k in metric_cols], "n_seeds"]
+    heads = ["design", *same_heads, *[c.removeprefix("design_") for c in dcols], "reward", *extra_heads,
              *[k for k in metric_cols], "seeds"]
     return markdown_table(rows, cols, heads)
 
@@ -176,56 +199,79 @@ def plot_pareto(scores: Sequence[Score], refs: Sequence[Score], objectives: Sequ
                  LABELS.get(objectives[1], objectives[1]), title, path)
 
 
-def record_best(study: Study, best: Score) -> Path | None:
-    """Re-run the best design on the first bed seed with a rerun recorder into ``best.rrd``."""
+def record_best(config: StudyConfig, out: Path, best: Score) -> Path | None:
+    """Re-run the best design on the first bed seed with a rerun recorder into ``out/best.rrd``."""
     try:
         from shake_env import evaluate, viz
     except ImportError:
         warnings.warn("shake_env.viz is not available: no rerun recording of the best design", stacklevel=2)
         return None
-    c = study.config
-    path = study.out / "best.rrd"
+    c = config
+    path = out / "best.rrd"
     recorder = viz.make_recorder(str(path))
     evaluate(best.candidate.design, c.scenario, seed=c.bed_seeds[0], preset=c.preset,
              cache_dir=c.cache_dir, recorder=recorder)
     return path
 
 
-def finish_study(study: Study) -> StudyResult:
-    """Rank the candidates, write ``summary.md``, ``best.json`` and the plots; return the result."""
-    c = study.config
+def finish_study(config: StudyConfig, out: Path, results_path: Path, scores: list[Score],
+                 references: list[Score], racing: str = "") -> StudyResult:
+    """Rank the candidates, write ``summary.md``, ``best.json`` and the plots; return the result.
+
+    Args:
+        config: the study's configuration.
+        out: the study folder.
+        results_path: its results file.
+        scores: the search candidates' scores, in proposal order.
+        references: the references' scores (No-ring, Ring), or none.
+        racing: the racing summary (:meth:`agents.racing.Race.summary`), "" without racing.
+    """
+    c = config
     objectives = c.objectives
-    scores = study.scores
     n_beds = len(c.bed_seeds)
+    # one row per body: proposals that built the same body share its simulations (agents.bodies)
+    bodies = distinct_bodies(scores, references)
+    same = {id(sc): names for sc, names in bodies}
+    distinct = [sc for sc, _ in bodies]
+
+    def summary(sc: Score) -> dict[str, Any]:
+        d = sc.summary(objectives)
+        if same.get(id(sc)):
+            d["same_body"] = ", ".join(same[id(sc)])
+        return d
+
     # designs that ran every bed first: a raced-out design's mean is over fewer beds
-    ranked = sorted(scores, key=lambda s: (not s.ok, len(s.rows) < n_beds, s.loss, s.candidate.candidate_id))
-    racing = study.race.summary(scores) if study.race.active else ""
-    best = [add_intervals(s.summary(objectives), s, study.references) for s in ranked[: c.top]]
-    front_idx = pareto_front([s.objective_values(objectives) for s in scores])
-    pareto = sorted((scores[i].summary(objectives) for i in front_idx), key=lambda d: d[objectives[0]])
-    refs = [add_intervals(s.summary(objectives), s, study.references) for s in study.references]
+    ranked = sorted(distinct, key=lambda s: (not s.ok, len(s.rows) < n_beds, s.loss,
+                                             s.candidate.candidate_id))
+    best = [add_intervals(summary(s), s, references) for s in ranked[: c.top]]
+    front_idx = pareto_front([s.objective_values(objectives) for s in distinct])
+    pareto = sorted((summary(distinct[i]) for i in front_idx), key=lambda d: d[objectives[0]])
+    refs = [add_intervals(s.summary(objectives), s, references) for s in references]
     title = f"{c.method} on {c.scenario}, preset {c.preset}, bed seeds {list(c.bed_seeds)}"
     table = results_table(best, refs, objectives)
     n_fail = sum(not s.ok for s in scores)
+    n_same = len(scores) - len(distinct)
+    shared = (f" {n_same} of them built the body of another and shared its simulations; each body is "
+              "listed once (\"same body as\" names the others)." if n_same else "")
     text = (f"# Design study: {title}\n\n{len(scores)} designs x {len(c.bed_seeds)} beds "
-            f"({n_fail} failed); loss = -mean reward (lower is better).\n\n"
+            f"({n_fail} failed); loss = -mean reward (lower is better).{shared}\n\n"
             + (f"{racing}\n\n" if racing else "") + f"## Best designs\n\n{table}\n")
     if c.method == "nsga2":
         ptable = results_table(pareto, [], objectives)
         text += f"\n## Pareto front ({' vs '.join(objectives)})\n\n{ptable}\n"
         table += f"\n\nPareto front ({' vs '.join(objectives)}):\n\n{ptable}"
-    (study.out / "summary.md").write_text(text)
-    (study.out / "best.json").write_text(json.dumps({"best": best, "pareto": pareto, "references": refs},
+    (out / "summary.md").write_text(text)
+    (out / "best.json").write_text(json.dumps({"best": best, "pareto": pareto, "references": refs},
                                                     indent=1, default=str))
     figures: list[Path] = []
     if c.plots and scores:
-        figures.append(plot_trace(scores, study.references, study.out / "trace.png", title))
-        figures.append(plot_pareto(scores, study.references, objectives, study.out / "pareto.png", title))
+        figures.append(plot_trace(scores, references, out / "trace.png", title))
+        figures.append(plot_pareto(scores, references, objectives, out / "pareto.png", title))
     recording = None
     if c.rerun_best and ranked and ranked[0].ok:
-        recording = record_best(study, ranked[0])
-    return StudyResult(out_dir=study.out, results_path=study.store.path, scores=scores,
-                       references=study.references, best=best, pareto=pareto, table=table,
+        recording = record_best(c, out, ranked[0])
+    return StudyResult(out_dir=out, results_path=results_path, scores=scores,
+                       references=references, best=best, pareto=pareto, table=table,
                        figures=figures, recording=recording, racing=racing)
 
 

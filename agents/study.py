@@ -10,6 +10,8 @@ import numpy as np
 from .config import StudyConfig, check_study_folder
 from .evaluator import Evaluator
 from .pool import EvalPool
+from .racing import Race
+from .report import finish_study
 from .scoring import Candidate, Score, StudyResult
 from .store import ResultsStore
 
@@ -67,8 +69,6 @@ class Study:
         self.evaluator._bar_initial = min(len(self.store.rows), total)
         self.scores: list[Score] = []
         self.references: list[Score] = []
-        from .racing import Race
-
         self.race = Race(config.bed_seeds, config.racing, config.racing_min_beds)
         if config.racing == "wilcoxon" and len(config.bed_seeds) < 5:
             import warnings
@@ -111,7 +111,6 @@ class Study:
 
     def finish(self) -> StudyResult:
         """Table of best designs next to the references, plots, optional rerun recording."""
-        from .report import finish_study
-
         self.evaluator.close()
-        return finish_study(self)
+        racing = self.race.summary(self.scores) if self.race.active else ""
+        return finish_study(self.config, self.out, self.store.path, self.scores, self.references, racing)

@@ -47,7 +47,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     Args:
         task: ``design`` (a ``shake_env.Design``), ``scenario``, ``seed``, ``preset``,
             ``cache_dir``, optionally ``series_dir`` (save h(t), theta(t) there with
-            ``shake_env.plots.save_series``), and bookkeeping keys copied into the row
+            ``shake_env.series.save_series``), and bookkeeping keys copied into the row
             (``eval_id``, ...).
 
     Returns:
@@ -74,7 +74,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
         row["status"] = "ok"
         row["error"] = None
         if series_dir is not None:  # h(t), theta(t) for shake_env.plots (series/<series_id>.npz)
-            from shake_env.plots import save_series
+            from shake_env.series import save_series
 
             save_series(res, series_dir)
     except (shake_env.DemError, ValueError) as exc:  # the engine refused the run: the row says why

@@ -38,7 +38,16 @@ from .params import (
     study_solver,
     time_step,
 )
-from .prepare import deposit, place_body, prepare_bed, release_and_settle, settle, surface_height
+from .prepare import (
+    deposit,
+    place_body,
+    prepare_bed,
+    release_and_settle,
+    resettle,
+    settle,
+    surface_height,
+    transfer_history,
+)
 from .presets import PRESETS, get_preset, make_preset
 from .simulation import Simulation
 from .snapshot import load as load_snapshot
@@ -49,18 +58,33 @@ __version__ = "0.1.0"
 
 
 def _engine_hash() -> str:
-    """SHA-256 (16 hex) of the source of every module that shapes a trajectory.
+    """SHA-256 (16 hex) of the code of every module that shapes a trajectory.
 
-    Caches of settled beds key on it, so a bed made by other kernels is never reused.
+    Caches of settled beds key on it, so a bed made by other kernels is never reused. It
+    hashes each module's syntax tree without docstrings (``ast.dump``), so editing a
+    docstring or a comment does not invalidate the caches; any change to the code does.
     """
+    import ast
     import hashlib
     from pathlib import Path
+
+    def is_doc(stmt: ast.stmt) -> bool:  # a bare string statement: a docstring, does nothing
+        return (isinstance(stmt, ast.Expr) and isinstance(stmt.value, ast.Constant)
+                and isinstance(stmt.value.value, str))
+
+    def code_only(text: str) -> str:
+        tree = ast.parse(text)
+        for node in ast.walk(tree):
+            body = getattr(node, "body", None)
+            if isinstance(body, list) and body and isinstance(body[0], ast.stmt):
+                node.body = [b for b in body if not is_doc(b)] or [ast.Pass()]
+        return ast.dump(tree, include_attributes=False)
 
     h = hashlib.sha256()
     here = Path(__file__).parent
     for name in ("_jit.py", "kernels.py", "simulation.py", "prepare.py", "params.py", "motion.py",
                  "body.py"):
-        h.update((here / name).read_bytes())
+        h.update(code_only((here / name).read_text()).encode())
     return h.hexdigest()[:16]
 
 
@@ -73,6 +97,7 @@ __all__ = [
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
-    "reduced_mass", "rectangle_body", "release_and_settle", "rescale_damping", "restitution",
+    "reduced_mass", "rectangle_body", "release_and_settle", "resettle", "rescale_damping", "restitution",
     "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "study_solver", "surface_height", "time_step",
+    "transfer_history",
 ]

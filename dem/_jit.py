@@ -5,7 +5,7 @@ lets LLVM contract ``a*b + c`` into an FMA or reassociate sums differently in di
 copies of a loop (it unswitches loops on runtime flags), so the same step could round
 differently depending on where a chunk of steps ends: results would depend on how often a
 callback runs. Strict arithmetic keeps every step bitwise reproducible whatever the chunking,
-and keeps NaN visible to the blow-up detector. Measured cost: see the README benchmark.
+and keeps NaN visible to the blow-up detector. Measured cost: see docs/benchmarks.md.
 """
 
 from __future__ import annotations

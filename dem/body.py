@@ -1,4 +1,4 @@
-"""Rigid bodies built from lattice particles (the intruder of SPEC section 4).
+"""Rigid bodies built from lattice particles (the intruder of docs/physics.md section 4).
 
 A body is a set of equal spheres moving as one rigid body in the x-z plane. Only its
 *outer* particles (those with fewer than four lattice neighbours) take part in contact
@@ -7,9 +7,9 @@ of the same body are never computed.
 
 Mass convention (quasi-2D isodensity): the body's mass per unit area equals the bed's,
 ``M = rho_rel * rho_eff * A * d_mean`` where ``rho_eff`` is the bed's effective density
-(mass / (area x mean diameter), SPEC section 2), ``A`` the body's area (one ``pitch^2`` per
+(mass / (area x mean diameter), docs/physics.md section 2), ``A`` the body's area (one ``pitch^2`` per
 lattice site) and ``d_mean`` the bed's mean grain diameter. The lattice particle density
-follows as ``rho_p = M / (N V_p)`` (SPEC's ``rho_p = rho_m V_i / (N V_p)`` with
+follows as ``rho_p = M / (N V_p)`` (docs/physics.md section 4: ``rho_p = rho_m V_i / (N V_p)`` with
 ``V_i = A d_mean``).
 
 Moment of inertia: ``I = sum_p m_p |r_p - R|^2 + N * 2/5 m_p r_p^2`` (point masses on the

@@ -212,14 +212,16 @@ def _grow_float(a, cap):
 # --------------------------------------------------------------------------------------------
 
 @njit
-def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
+def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
                    pos, vel, omega, force, torque, radius, cmass,
                    whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
     """Zero and accumulate all contact forces and torques (grain-grain, grain-body, walls).
 
     Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; they move
     with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``) and friction
-    ``mu_w``. Histories advance by ``v_t * dt_hist`` (0 to evaluate without advancing).
+    ``mu_w`` (side walls) and ``mu_f`` (floor). A pair with a body member (index ``>= ng``:
+    bodies follow the grains) has friction ``mu_b``, a grain pair ``mu``. Histories advance
+    by ``v_t * dt_hist`` (0 to evaluate without advancing).
     With ``store`` the per-contact forces are written to ``nl_fn/nl_ft`` and ``wfn/wft`` for
     the observers; :func:`run_steps` stores them on its last step only (the stores cost ~15 %
     of the force pass and nothing in the dynamics reads them).
@@ -276,7 +278,8 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
                 vn = vrx * nx + vzi * nz
                 vt = vzi * nx - vrx * nz - ri * wi
                 fn = normal_force(kn, gn, mi, delta, vn)
-                ft, xi_t = tangential_force(kt, gt, mu_w, mi, fn, whist[i, w], vt, dt_hist)
+                ft, xi_t = tangential_force(kt, gt, mu_w if w < 2 else mu_f, mi, fn, whist[i, w], vt,
+                                            dt_hist)
                 whist[i, w] = xi_t
                 if store:
                     wfn[i, w] = fn
@@ -310,7 +313,9 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, box_w, xw, vw,
             mj = cmass[j]
             meff = mi * mj / (mi + mj)
             fn = normal_force(kn, gn, meff, delta, vn)
-            ft, xi_t = tangential_force(kt, gt, mu, meff, fn, nl_hist[k], vt, dt_hist)
+            # j > i (half list) and bodies follow the grains: j >= ng iff the pair has a body member
+            ft, xi_t = tangential_force(kt, gt, mu_b if nl_j[k] >= ng else mu, meff, fn, nl_hist[k], vt,
+                                        dt_hist)
             nl_hist[k] = xi_t
             if store:
                 nl_fn[k] = fn
@@ -375,7 +380,7 @@ def place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg):
 # --------------------------------------------------------------------------------------------
 
 @njit
-def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ovr_allowed,
+def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, skin, max_ovr_allowed,
               wall_x, wall_v, ng,
               pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
               bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
@@ -461,7 +466,8 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, gx, gz, box_w, skin, max_ov
                 nl_j.shape[0])
             xref[:, :] = pos
             rebuilds += 1
-        ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, box_w, wall_x[step], wall_v[step],
+        ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
+                                  wall_v[step],
                                   pos, vel, omega, force, torque, radius, cmass,
                                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
                                   step == n_steps - 1)

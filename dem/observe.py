@@ -1,4 +1,4 @@
-"""Observables of a :class:`~dem.simulation.Simulation` (SPEC section 6). Read-only.
+"""Observables of a :class:`~dem.simulation.Simulation` (docs/physics.md section 6). Read-only.
 
 Sign conventions: x to the right, z up, angles and torques counter-clockwise positive.
 Walls in contact lists are ``j = -1`` (left), ``-2`` (right), ``-3`` (floor).
@@ -8,7 +8,7 @@ the branch vector from the grain's centre to the contact point, ``f_c`` the forc
 grain and ``V_i = 4/3 pi r_i^3``; tension positive, so ``p = -tr(sigma)/2`` is positive in
 compression. The grid field is the coarse-grained ``sigma_cell = sum_{i in cell} V_i sigma_i
 / (A_cell d_mean)``: the quasi-2D bed counts as a slab as thick as its mean grain diameter,
-the same convention as the effective density (SPEC section 2), so a bed at rest has
+the same convention as the effective density (docs/physics.md section 2), so a bed at rest has
 ``sigma_zz ~ -rho_eff g depth``.
 """
 
@@ -336,7 +336,7 @@ def effective_density(sim: Simulation, region: tuple[float, float, float, float]
                       ) -> float:
     """Effective bed density ``m / (A * d_mean)`` of the grains centred in ``region``, kg/m^3.
 
-    SPEC section 2; the study measured about 566 kg/m^3. ``region`` defaults to
+    docs/physics.md section 2; the study measured about 566 kg/m^3. ``region`` defaults to
     :func:`bed_region`.
     """
     sel, area = _grains_in(sim, region)

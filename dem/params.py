@@ -5,7 +5,7 @@ construction and raises :class:`ValueError` naming the parameter and its allowed
 Derived quantities (contact time, time step, restitution coefficient) are small functions,
 never dataclass defaults, so that each has one definition and one test.
 
-The contact law (Cundall & Strack 1979, as used by the study of SPEC section 3) is
+The contact law (Cundall & Strack 1979, as used by the study of docs/physics.md section 3) is
 
     F_n = max(0, k_n delta - m_eff gamma_n v_n)
     F_t = -(k_t xi + m_eff gamma_t v_t),  |F_t| <= mu F_n  (xi rescaled when sliding)
@@ -22,7 +22,7 @@ import math
 from dataclasses import dataclass, field
 
 G_EARTH = 9.81
-"""Standard gravity used throughout, m/s^2 (SPEC section 2)."""
+"""Standard gravity used throughout, m/s^2 (docs/physics.md section 2)."""
 
 
 def _check(name: str, value: float, lo: float | None = None, hi: float | None = None,
@@ -61,7 +61,7 @@ def contact_time(kn: float, m_eff: float, gamma_n: float, formula: str = "exact"
 
     ``formula="exact"`` is the solution of ``m delta'' + m gamma_n delta' + k_n delta = 0``:
     ``t_c = pi / sqrt(k_n/m_eff - gamma_n^2/4)``. ``formula="study"`` is the study's
-    ``t_c = pi / sqrt(k_n/m_eff - gamma_n^2)`` (SPEC section 3), used for the time step.
+    ``t_c = pi / sqrt(k_n/m_eff - gamma_n^2)`` (docs/physics.md section 3), used for the time step.
     """
     c = {"exact": 0.25, "study": 1.0}[formula]
     w2 = kn / m_eff - c * gamma_n**2
@@ -101,15 +101,24 @@ def time_step(kn: float, m_eff_min: float, gamma_n: float, fraction: float = 1.0
 
 @dataclass(frozen=True)
 class ContactParams:
-    """Contact law of SPEC section 3 (grain-grain, grain-wall, grain-body).
+    """Contact law of docs/physics.md section 3 (grain-grain, grain-wall, grain-body).
 
     Attributes:
         kn: normal stiffness k_n, N/m (> 0).
         kt: tangential stiffness k_t, N/m (> 0); the study uses 2/7 k_n.
         gamma_n: normal damping rate, 1/s (>= 0); force ``m_eff gamma_n v_n``.
         gamma_t: tangential damping rate, 1/s (>= 0); the study uses 0.1 gamma_n.
-        mu: Coulomb friction coefficient between grains (and grain-body), >= 0.
-        mu_wall: friction coefficient against the walls and floor, >= 0.
+        mu: Coulomb friction coefficient between grains, >= 0 (and grain-body unless
+            ``mu_body`` is set).
+        mu_wall: friction coefficient against the side walls (and the floor unless
+            ``mu_floor`` is set), >= 0.
+        mu_floor: friction coefficient against the floor, >= 0; None (the study) = ``mu_wall``.
+        mu_body: friction coefficient between a grain and the intruder, >= 0; None (the
+            study) = ``mu``.
+
+    The study gives one ``mu = 0.3`` for every pair; ``mu_floor`` and ``mu_body`` exist to
+    screen what that choice does. Left at None they are not part of :func:`params_hash`, so
+    the hashes of parameter sets that do not use them are those of before they existed.
     """
 
     kn: float = 1.2e7
@@ -118,6 +127,8 @@ class ContactParams:
     gamma_t: float = 1.2
     mu: float = 0.3
     mu_wall: float = 0.3
+    mu_floor: float | None = None
+    mu_body: float | None = None
 
     def __post_init__(self) -> None:
         _check("kn", self.kn, 0.0, lo_open=True)
@@ -126,6 +137,20 @@ class ContactParams:
         _check("gamma_t", self.gamma_t, 0.0)
         _check("mu", self.mu, 0.0)
         _check("mu_wall", self.mu_wall, 0.0)
+        if self.mu_floor is not None:
+            _check("mu_floor", self.mu_floor, 0.0)
+        if self.mu_body is not None:
+            _check("mu_body", self.mu_body, 0.0)
+
+    @property
+    def floor_mu(self) -> float:
+        """Friction against the floor: ``mu_floor``, else ``mu_wall``."""
+        return self.mu_wall if self.mu_floor is None else self.mu_floor
+
+    @property
+    def body_mu(self) -> float:
+        """Friction between a grain and a body: ``mu_body``, else ``mu``."""
+        return self.mu if self.mu_body is None else self.mu_body
 
     @classmethod
     def study(cls, kn: float = 1.2e7, mu: float = 0.3) -> ContactParams:
@@ -140,7 +165,7 @@ class ContactParams:
 
 @dataclass(frozen=True)
 class BedParams:
-    """The granular bed (SPEC section 2).
+    """The granular bed (docs/physics.md section 2).
 
     Attributes:
         n_grains: number of grains (>= 1).
@@ -225,7 +250,7 @@ accuracy of the collision (restitution, contact time within 1 %) needs dt <= t_c
 
 @dataclass(frozen=True)
 class ShakeParams:
-    """Sinusoidal horizontal shaking of walls and floor (SPEC section 5).
+    """Sinusoidal horizontal shaking of walls and floor (docs/physics.md section 5).
 
     ``x_w(t) = A s(t) sin(2 pi f t)``, ``A = Gamma g / (2 pi f)^2``, with the smooth start
     ``s(t) = (1 - cos(pi t / T_r)) / 2`` for ``t < T_r = ramp_periods / f``, else 1.
@@ -268,8 +293,18 @@ class Preset:
         settle_max_time: simulated-time guard for bed settling, s.
         body_settle_max_time: simulated-time guard for settling a released intruder, s.
         settle_check_interval: how often (simulated s) the settling loops test the threshold.
+        deposit_mu: grain-grain friction while a new bed is deposited and settles, >= 0, or
+            None (the contact law's ``mu``); the bed is then re-settled under the contact law
+            with its springs kept (:func:`dem.prepare.prepare_bed`). Higher values pour a
+            looser bed: the packing is an input of the preparation.
+        deposit_restitution: normal restitution of the smallest grains' contacts while a new
+            bed is poured and settles, in (0, 1), or None (the contact law's own, ~1 for the
+            study's damping). Lower values pour a looser bed; damping acts on motion only, so
+            the packing survives the switch back to the contact law.
+        drop_gap: height of the intruder's lowest point above the local bed surface when it
+            is placed, m, in [0, 0.05] (the study: 1 mm).
         description: what the preset is for.
-        trades: what it gives up relative to ``paper``, in words, with numbers.
+        trades: what it gives up relative to ``paper``, in words.
     """
 
     name: str
@@ -281,6 +316,9 @@ class Preset:
     settle_max_time: float = 5.0
     body_settle_max_time: float = 3.0
     settle_check_interval: float = 0.01
+    deposit_mu: float | None = None
+    deposit_restitution: float | None = None
+    drop_gap: float = 1.0e-3
     description: str = ""
     trades: str = ""
     extra: dict = field(default_factory=dict, compare=False, hash=False)
@@ -290,6 +328,21 @@ class Preset:
         _check("settle_max_time", self.settle_max_time, 0.0, lo_open=True)
         _check("body_settle_max_time", self.body_settle_max_time, 0.0, lo_open=True)
         _check("settle_check_interval", self.settle_check_interval, 0.0, lo_open=True)
+        if self.deposit_mu is not None:
+            _check("deposit_mu", self.deposit_mu, 0.0, 10.0)
+        if self.deposit_restitution is not None:
+            _check("deposit_restitution", self.deposit_restitution, 0.0, 1.0, lo_open=True, hi_open=True)
+        _check("drop_gap", self.drop_gap, 0.0, 0.05)
+
+    def deposit_contact(self) -> ContactParams:
+        """The contact law a new bed is poured and settled with (``deposit_mu``, ``deposit_restitution``)."""
+        c = self.contact
+        if self.deposit_mu is not None:
+            c = dataclasses.replace(c, mu=self.deposit_mu)
+        if self.deposit_restitution is not None:
+            g = gamma_for_restitution(self.deposit_restitution, c.kn, smallest_m_eff(self.bed))
+            c = dataclasses.replace(c, gamma_n=g, gamma_t=g * c.gamma_t / c.gamma_n if c.gamma_n else 0.1 * g)
+        return c
 
     def replace(self, **changes) -> Preset:
         """A copy with some fields (or nested fields as ``"bed.n_grains"``) changed.
@@ -312,7 +365,9 @@ class Preset:
 
 def physics_dict(contact: ContactParams, bed: BedParams, solver: SolverParams) -> dict:
     """The parameters that determine a bed's trajectory, as a JSON-able dict."""
-    return {"contact": dataclasses.asdict(contact), "bed": dataclasses.asdict(bed),
+    # optional contact fields left at None are omitted, so older parameter sets keep their hash
+    c = {k: v for k, v in dataclasses.asdict(contact).items() if v is not None}
+    return {"contact": c, "bed": dataclasses.asdict(bed),
             "solver": dataclasses.asdict(solver)}
 
 

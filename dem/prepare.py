@@ -1,10 +1,16 @@
-"""Bed preparation (SPEC sections 2 and 4): deposit, settle, place and release an intruder.
+"""Bed preparation (docs/physics.md sections 2 and 4): deposit, settle, place and release an intruder.
 
 ``deposit`` puts grains at random, without overlap, in the fill region (random sequential
 addition from a seeded ``numpy.random.Generator``); ``settle`` runs with the walls at rest
 until the total kinetic energy is below a threshold, and raises :class:`SettlingTimeout` if
 that takes longer than the guard; ``place_body`` puts a body's lowest point 1 mm above the
 local bed surface, bottom horizontal, and releases it.
+
+A bed's preparation is an input (docs/physics.md section 2): :func:`resettle` settles a bed
+under another contact law or time step either with its history kept (velocities, spins and
+every tangential spring carried over, springs mapped so they hold the same force) or wiped
+(positions and radii only); ``Preset.deposit_mu`` pours the bed with another grain friction,
+which sets its packing.
 """
 
 from __future__ import annotations
@@ -17,7 +23,7 @@ import numpy as np
 from ._jit import njit
 from .body import RigidBody
 from .errors import SettlingTimeout
-from .params import BedParams, Preset
+from .params import BedParams, ContactParams, Preset, SolverParams
 from .simulation import Simulation
 
 
@@ -140,11 +146,79 @@ def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval
 
 
 def prepare_bed(preset: Preset, seed: int, progress: bool = False) -> Simulation:
-    """Deposit and settle a bed of ``preset`` from ``seed`` (walls at rest)."""
+    """Deposit and settle a bed of ``preset`` from ``seed`` (walls at rest).
+
+    With ``preset.deposit_mu`` or ``preset.deposit_restitution`` set, the grains fall and
+    settle under :meth:`Preset.deposit_contact`, then the bed is re-settled under
+    ``preset.contact`` with its history kept (:func:`resettle`; springs beyond the new
+    Coulomb limit slide on the first step). That is how a looser bed is poured.
+    """
     pos, rad = deposit(preset.bed, seed)
-    sim = Simulation(preset.contact, preset.bed, preset.solver, pos, rad)
+    poured = preset.deposit_mu is not None or preset.deposit_restitution is not None
+    sim = Simulation(preset.deposit_contact(), preset.bed, preset.solver, pos, rad)
     settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
            progress=progress, what="bed", min_time=_fall_time(preset.bed.fill_height))
+    if poured:
+        sim = resettle(sim, preset, keep_history=True, progress=progress, what="poured bed")
+    return sim
+
+
+def transfer_history(src: Simulation, dst: Simulation) -> None:
+    """Give ``dst`` (same grains and positions, no body) ``src``'s motion and contact history.
+
+    Velocities and spins are copied. Each tangential spring ``xi`` of a contact (pair or
+    wall) present in both is mapped to ``xi k_t(src) / k_t(dst)``, so it holds the same
+    tangential force ``k_t xi`` under the new stiffness; ``dst``'s forces are then
+    recomputed (:meth:`Simulation.refresh`). Springs beyond ``dst``'s Coulomb limit are
+    truncated by the contact law on its first step.
+
+    Raises:
+        ValueError: the two simulations do not hold the same bare bed.
+    """
+    n = src.n_grains
+    if src.bodies or dst.bodies or dst.n_grains != n or not (
+            np.array_equal(src.pos[:n], dst.pos[:n]) and np.array_equal(src.radius, dst.radius)):
+        raise ValueError("transfer_history needs two bare beds of the same grains at the same positions")
+    ratio = src.contact.kt / dst.contact.kt
+    dst.vel[:] = src.vel[:n]
+    dst.omega[:] = src.omega[:n]
+    dst.whist[:] = src.whist[:n] * ratio
+
+    def keys(sim: Simulation) -> np.ndarray:
+        m = sim.nl_start[n]
+        rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(sim.nl_start[: n + 1]))
+        return rows * n + sim.nl_j[:m].astype(np.int64)
+
+    ks, kd = keys(src), keys(dst)
+    hist = np.zeros(len(kd))
+    if len(ks):
+        order = np.argsort(ks)
+        sk = ks[order]
+        at = np.clip(np.searchsorted(sk, kd), 0, len(sk) - 1)
+        found = sk[at] == kd
+        hist[found] = src.nl_hist[order[at[found]]] * ratio
+    dst.nl_hist[: len(kd)] = hist
+    dst.refresh()
+
+
+def resettle(src: Simulation, preset: Preset, keep_history: bool = True, progress: bool = False,
+             what: str = "re-settled bed", contact: ContactParams | None = None,
+             solver: SolverParams | None = None) -> Simulation:
+    """A new simulation of ``src``'s grains settled under ``preset``'s contact law and step.
+
+    ``keep_history=True`` carries the velocities, spins and tangential springs over
+    (:func:`transfer_history`): only the law or the step changes. ``False`` starts from the
+    positions and radii alone, at rest with every spring at zero: the bed loses the static
+    friction it settled with and settles again, a second change of the bed.
+    ``contact``/``solver`` override the preset's.
+    """
+    n = src.n_grains
+    sim = Simulation(contact or preset.contact, preset.bed, solver or preset.solver, src.pos[:n],
+                     src.radius[:n])
+    if keep_history:
+        transfer_history(src, sim)
+    settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
+           progress=progress, what=what)
     return sim
 
 

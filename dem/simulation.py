@@ -85,7 +85,7 @@ class Simulation:
         self.torque = np.zeros(n)
         self.radius = rad
         self.mass = 4.0 / 3.0 * math.pi * rad**3 * bed.density
-        self.inertia = 0.4 * self.mass * rad**2  # solid sphere, SPEC section 2
+        self.inertia = 0.4 * self.mass * rad**2  # solid sphere, docs/physics.md section 2
         self.inv_mass = 1.0 / self.mass
         self.inv_inertia = 1.0 / self.inertia
         self.cmass = self.mass.copy()
@@ -223,9 +223,10 @@ class Simulation:
         self.xref = self.pos.copy()
         xw, vw = self.wall_state()
         c = self.contact
-        kernels.compute_forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall,
-                               self.bed.box_width, xw, vw, self.pos, self.vel, self.omega,
-                               self.force, self.torque, self.radius, self.cmass, self.whist,
+        kernels.compute_forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu,
+                               c.body_mu, self.n_grains, self.bed.box_width, xw, vw, self.pos, self.vel,
+                               self.omega, self.force, self.torque, self.radius, self.cmass,
+                               self.whist,
                                self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
                                self.nl_fn, self.nl_ft, True)
         if self.bodies:
@@ -332,7 +333,8 @@ class Simulation:
         vw = np.where(active, self.motion.velocity(np.maximum(t, 0.0)), 0.0)
         c, s = self.contact, self.solver
         out = kernels.run_steps(
-            n, s.dt, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, s.gravity[0], s.gravity[1],
+            n, s.dt, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
+            s.gravity[0], s.gravity[1],
             self.bed.box_width, s.skin, s.max_overlap_ratio, np.ascontiguousarray(xw),
             np.ascontiguousarray(vw), self.n_grains, self.pos, self.vel, self.omega, self.force,
             self.torque, self.radius, self.inv_mass, self.inv_inertia, self.cmass, self.body,

@@ -8,7 +8,7 @@
 import argparse
 import os
 
-from agents.campaign import BODIES, STUDY_GAMMAS, CampaignConfig, run
+from studies.campaign import BODIES, STUDY_GAMMAS, CampaignConfig, run
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
 

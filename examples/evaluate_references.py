@@ -1,4 +1,4 @@
-"""Evaluate the study's four reference foundations (SPEC section 4) on a few beds.
+"""Evaluate the study's four reference foundations (docs/physics.md section 4) on a few beds.
 
     python examples/evaluate_references.py --seeds 0 1 2 --gamma 1.0
     SMOKE_TEST=1 python examples/evaluate_references.py      # tiny preset, one bed

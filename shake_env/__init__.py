@@ -11,8 +11,6 @@ prior import). The plain Python API, same code path as the environment's ``step`
 
 from __future__ import annotations
 
-from importlib import metadata as _metadata
-
 import gymnasium as _gym
 
 from dem import PRESETS, DemError, SettlingTimeout, SimulationUnstable, get_preset
@@ -21,11 +19,7 @@ from .design import ActionSpace, Design
 from .evaluate import AREAL_DENSITY_RATIO, DEFAULT_PRESET, TOPPLE_DEG, Recorder, Result, evaluate
 from .reward import RewardConfig
 from .scenarios import SCENARIOS, Scenario, get_scenario
-
-try:
-    __version__ = _metadata.version("shake-env")
-except _metadata.PackageNotFoundError:  # pragma: no cover - not installed
-    __version__ = "0.1.0"
+from .version import __version__
 
 ENV_ID = "shake_env/FoundationDesign-v0"
 

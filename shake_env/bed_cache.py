@@ -60,9 +60,14 @@ def bed_key(preset: dem.Preset) -> str:
                 "ke_threshold": preset.ke_threshold, "settle_max_time": preset.settle_max_time,
                 "settle_check_interval": preset.settle_check_interval,
                 "dem": dem.__version__, "engine": dem.ENGINE_HASH, "format": CACHE_FORMAT}
+    for pour in ("deposit_mu", "deposit_restitution"):  # absent when unused: older keys stay
+        if getattr(preset, pour) is not None:
+            protocol[pour] = getattr(preset, pour)
     base = bed_base(preset)
     if base is not None:
         protocol["resettled_from"] = [base.name, bed_key(base)]
+        if bed_history(preset) == KEPT:
+            protocol["history"] = KEPT  # absent for "wiped": those keys are those of before it existed
     text = json.dumps(protocol, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
@@ -70,13 +75,39 @@ def bed_key(preset: dem.Preset) -> str:
 BED_FROM = "bed_from"
 """Key of ``Preset.extra`` naming a base preset whose beds this preset re-settles."""
 
+BED_HISTORY = "bed_history"
+"""Key of ``Preset.extra``: how a ``bed_from`` re-settle treats the base bed's contact history."""
+
+KEPT = "kept"
+"""Re-settle with the base bed's velocities, spins and tangential springs (the protocol)."""
+
+WIPED = "wiped"
+"""Re-settle from the base bed's positions and radii only: at rest, every spring at zero."""
+
+
+def bed_history(preset: dem.Preset) -> str:
+    """How ``preset`` re-settles its base's beds: :data:`KEPT` (default) or :data:`WIPED`.
+
+    The protocol is ``kept``: a preset that re-settles another's bed changes one input (its
+    contact law or time step) and keeps the bed's preparation, springs and all
+    (:func:`dem.transfer_history`). ``wiped`` drops the springs, so the bed loses the static
+    friction it settled with and settles again: a second change, kept as the fidelity
+    ladder's preparation axis.
+    """
+    mode = (preset.extra or {}).get(BED_HISTORY, KEPT)
+    if mode not in (KEPT, WIPED):
+        raise ValueError(f"preset {preset.name!r}: extra[{BED_HISTORY!r}] = {mode!r}; allowed: "
+                         f"{KEPT!r}, {WIPED!r}")
+    return mode
+
 
 def bed_base(preset: dem.Preset) -> dem.Preset | None:
     """The preset whose settled beds ``preset`` starts from (``preset.extra["bed_from"]``), or None.
 
-    A preset that changes only the contact law (a stiffer rung of the fidelity ladder) can
-    share its base's beds: the bed of seed ``s`` is then the base's bed ``s`` re-settled under
-    this preset's contact law and time step, so both presets see the same grain arrangement.
+    A preset that changes only the contact law or the step (a rung of the fidelity ladder)
+    can share its base's beds: the bed of seed ``s`` is then the base's bed ``s`` re-settled
+    under this preset's contact law and time step (with its history, see :func:`bed_history`),
+    so both presets see the same grain arrangement.
     """
     base = preset.extra.get(BED_FROM) if preset.extra else None
     if base is None:
@@ -119,11 +150,7 @@ def _build_bed(preset: dem.Preset, seed: int, cache_dir, progress: bool) -> dem.
     if base is None:
         return dem.prepare_bed(preset, int(seed), progress=progress)
     src = load_bed(base, seed, cache_dir, progress=progress)
-    n = src.n_grains
-    sim = dem.Simulation(preset.contact, preset.bed, preset.solver, src.pos[:n], src.radius[:n])
-    dem.settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
-               progress=progress, what="re-settled bed")
-    return sim
+    return dem.resettle(src, preset, keep_history=bed_history(preset) == KEPT, progress=progress)
 
 
 def bed_path(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> Path:

@@ -1,6 +1,6 @@
 """Foundation designs: a :class:`Design` in physical units and its lattice body.
 
-A design is a rectangular building (the intruder of SPEC section 4) standing on ``n_legs``
+A design is a rectangular building (the intruder of docs/physics.md section 4) standing on ``n_legs``
 rectangular legs ("feet", the 2D section of a ring foundation). It is built from 1 mm
 particles on a square lattice of pitch ``p`` (default 1 mm):
 
@@ -21,7 +21,7 @@ the footprint with at least one empty column between neighbours, the legs are at
 the overall height, and the aspect ratio is in :data:`ASPECT_RATIO_RANGE`;
 :meth:`Design.validate` says which rule fails, with the allowed range.
 
-Reference bodies of the study (SPEC section 4) and their particle counts here:
+Reference bodies of the study (docs/physics.md section 4) and their particle counts here:
 
 ========================  ======================  ==========  =============
 constructor               lattice                 particles   study reports
@@ -245,7 +245,7 @@ class Design:
 
     # ------------------------------------------------------------------ geometry
     def segment_names(self) -> tuple[str, ...]:
-        """Names of the outer-edge segments (SPEC section 6, contract naming)."""
+        """Names of the outer-edge segments (docs/physics.md section 6, contract naming)."""
         names = ["left", "right", "top", "bottom"]
         if self.has_legs:
             for k in range(self.n_legs):
@@ -296,7 +296,7 @@ class Design:
         """The lattice :class:`dem.RigidBody` (body frame: origin at the main body's centre).
 
         ``reference_site`` is the geometric centre of the main body (feet excluded), the
-        point whose height defines the depth h (SPEC section 6).
+        point whose height defines the depth h (docs/physics.md section 6).
         """
         ij, seg = self.lattice()
         p = self.pitch_mm * 1e-3
@@ -352,9 +352,8 @@ PRESET_ASPECT_RATIO: dict[str, tuple[float, float]] = {
 }
 """Default aspect-ratio range of the design action per preset, so that the side walls do not decide
 outcomes. ``fast``, ``fast-dt25``, ``fast-kn1.2e5`` and ``strict`` (12 cm box): up to 1.65, the tallest
-design the fidelity ladder ran there (``lhs-1``, AR 1.655, Gamma = 1; docs/fidelity.md), where a side
-wall stopped 1 of 6 runs of a building that toppled on all 6 beds by 4 s anyway; taller designs are
-unmeasured with the study's mass (with the old, 2.5x heavier one, AR 2 fell into a wall in 6 of 8 runs).
+design the fidelity ladder ran there (``lhs-1``, AR 1.655; docs/fidelity.md), which topples by itself
+before a side wall decides its fall; taller designs are unmeasured with the study's mass.
 ``tiny`` exists for code paths; ``paper`` has the 30 cm box. Other presets get ``ASPECT_RATIO_RANGE``."""
 
 

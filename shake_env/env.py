@@ -39,7 +39,7 @@ class FoundationDesignEnv(gym.Env):
 
     ## Description
 
-    A model building (a rigid body of 1 mm lattice particles, SPEC section 4) stands on a
+    A model building (a rigid body of 1 mm lattice particles, docs/physics.md section 4) stands on a
     settled bed of polydisperse grains in a box whose walls and floor are shaken sideways.
     Depending on its foundation it sinks straight down or tilts while it sinks (Phys. Rev. E
     105, 024903, 2022). Each episode is **one design evaluation**: the agent sees the
@@ -87,18 +87,12 @@ class FoundationDesignEnv(gym.Env):
     ``info["toppled"] = 1.0`` with ``info["topple_time_s"]``, and its tilt is scored as 90 degrees
     (``|theta_final|`` above is then 90). ``topple_deg=None`` shakes every design to the end.
 
-    **What the reward measures.** On the default ``fast-dt25`` preset (``fast`` at dt = t_c/25,
-    which ranks designs as ``fast`` does on the fidelity ladder; absolute tilts are ~4 deg higher
-    at Gamma = 1): the first second (5 periods) of shaking of a building of the study's mass
-    (SPEC section 4 read literally: bulk density equal to the bed's effective density over the
-    building's own 1 mm thickness) on a 12 cm wide, ~5 cm deep bed, 1000x softer than the study
-    (at 10x and 330x that stiffness the designs keep their order at 1 s, but the Ring tilts ~10
-    degrees more than on ``fast``, as it does on ``fast-dt25``: on ``fast`` the Ring and No-ring
-    tilt alike, on the stiffer rungs and the default preset the Ring tilts 9-14 degrees more;
-    ``preset="fast-kn1.2e5"``, the ladder's 10x stiffer rung, is the one to check a Ring claim on).
-    In the study's 30 cm, ~8 cm deep bed the No-ring and Ring tilt alike at 1 s and sink about a
-    third deeper; by 8 s both tilt 50-60 degrees there (2 beds). docs/fidelity.md says which of
-    the study's orderings of designs that keeps and which it does not.
+    **What the reward measures.** The first second (5 periods) of a building's response, of the
+    study's mass (docs/physics.md section 4 read literally), on the default ``fast-dt25``
+    preset's narrow (12 cm), shallow (~5 cm) and 1000x softer bed: which design starts to tilt
+    and sink least, not the tilt it ends with after the study's 40 periods. The fidelity ladder
+    (docs/fidelity.md) measures which of the study's orderings of designs that keeps and which it
+    does not; check a claim about the Ring's tilt on ``preset="fast-kn1.2e5"``.
 
     ## Starting State
 

@@ -1,10 +1,10 @@
 """One design evaluation: bed, building, settle, shake, measure, score.
 
 :func:`evaluate` is the plain Python API for black-box users and the code path of
-``FoundationDesign-v0.step``. The protocol is the study's (SPEC section 4):
+``FoundationDesign-v0.step``. The protocol is the study's (docs/physics.md section 4):
 
 1. load the settled bed ``(preset, seed)`` from the cache (:mod:`shake_env.bed_cache`);
-2. build the design's lattice body; give it the mass ``M = rho_rel rho_eff A p`` (SPEC section 4
+2. build the design's lattice body; give it the mass ``M = rho_rel rho_eff A p`` (docs/physics.md section 4
    read literally: bulk density ``rho_rel`` times the bed's effective density ``rho_eff``, over
    the body's volume ``V_i = A p``, its lattice area ``A`` times its own thickness, the particle
    diameter ``p`` = 1 mm; see :func:`body_mass`);
@@ -39,7 +39,7 @@ import numpy as np
 import dem
 from dem import observe as ob
 
-from . import bed_cache
+from . import bed_cache, rectification
 from .design import Design
 from .params_check import check_number
 from .reward import RewardConfig
@@ -78,7 +78,10 @@ class Result:
             ``max_overlap_ratio`` (largest overlap / min radius during release and
             shaking), ``wall_time_s``, ``shake_time_s``, ``release_time_s`` (simulated),
             ``n_particles``, ``mass_kg``, ``density_ratio``, ``bed_effective_density``
-            (kg/m^3), ``peak_accel_g``.
+            (kg/m^3), ``peak_accel_g``; for sinusoidal shaking with at least one whole period
+            after the ramp, the rectification measure (:mod:`shake_env.rectification`):
+            ``rectified_fraction``, ``ratchet_deg_per_period`` with its 95 % interval
+            ``ratchet_lo``/``ratchet_hi``, and ``rectify_periods``.
         reward: scalar reward (see :class:`shake_env.reward.RewardConfig`).
         reward_terms: the non-negative cost of each objective (tilt, sink, material).
         t: sample times since shaking began, s.
@@ -86,6 +89,11 @@ class Result:
         theta_deg: theta(t), degrees.
         resolved_scenario: the concrete scenario that was run (ranges drawn).
         segment_torques: torque about the centre of mass on each named segment at the end, N m.
+        rotation: for sinusoidal shaking, the body's rotation sampled
+            :data:`ROTATION_SAMPLES_PER_PERIOD` times per period (arrays ``t`` s, ``theta_deg``,
+            ``omega_deg_s`` (Omega), ``torque_Nm`` (contact torque about the centre of mass),
+            ``wall_x_mm`` (the cell's position x_w)); empty for other shaking. The
+            rectification metrics come from it (:mod:`shake_env.rectification`).
     """
 
     design: Design
@@ -100,10 +108,11 @@ class Result:
     theta_deg: np.ndarray
     resolved_scenario: Scenario | None = None
     segment_torques: dict[str, float] = field(default_factory=dict)
+    rotation: dict[str, np.ndarray] = field(default_factory=dict)
 
     def to_dict(self) -> dict[str, Any]:
         """Flat JSON-able dict: design fields ``design_*``, metrics, reward terms ``reward_*``."""
-        from . import __version__
+        from .version import __version__
 
         out: dict[str, Any] = {f"design_{k}": v for k, v in self.design.to_dict().items()}
         out.update({k: float(v) for k, v in self.metrics.items()})
@@ -138,22 +147,25 @@ rung ``dt-25``: the designs' order and every interval as on ``fast`` at Gamma = 
 the time). ``fast`` (t_c/50, the study's step) is the reference it was checked against."""
 
 TOPPLE_DEG: float | None = 80.0
-"""Default toppling angle of :func:`evaluate` and the env, degrees. On the fidelity ladder
-(docs/fidelity.md: 146 evaluations at Gamma = 1, up to 4 s) buildings came back by more than 10
-degrees from tilts of up to 76 degrees; 80 is the smallest angle from which none was seen to come
-back, 10 degrees short of lying on a side, so a stop there cuts off no run seen to recover."""
+"""Default toppling angle of :func:`evaluate` and the env, degrees: the smallest angle from which
+no building of the fidelity ladder was seen to come back (docs/fidelity.md; the toppling table of
+results/fidelity/report.md), 10 degrees short of lying on a side, so a stop there cuts off no run
+seen to recover."""
+
+ROTATION_SAMPLES_PER_PERIOD = 40
+"""Samples per drive period of the rotation series (the rectification measure needs >= 20)."""
 
 AREAL_DENSITY_RATIO = 2.5
 """``density_ratio`` that gives the building the bed's mass per unit area (``d_mean / p`` for
 the study's grains, r in [1, 1.5] mm, and 1 mm lattice particles): the equal-mass-per-area
-reading of SPEC section 4, 2.5x the literal one."""
+reading of docs/physics.md section 4, 2.5x the literal one."""
 
 
 def body_mass(sim: dem.Simulation, body: dem.RigidBody, density_ratio: float) -> tuple[float, float]:
     """Body mass for a bulk density ``density_ratio`` times the bed's effective density.
 
     The body's volume is its lattice area times its own thickness, the particle diameter
-    (SPEC section 4 read literally, ``V_i = A p``).
+    (docs/physics.md section 4 read literally, ``V_i = A p``).
 
     Returns:
         (mass kg, bed effective density kg/m^3): ``M = rho_rel rho_eff p N p^2``.
@@ -169,6 +181,30 @@ def touches_side_wall(sim: dem.Simulation, b: int = 0) -> bool:
     r = sim.radius[rec.first:rec.first + rec.count]
     xw, _ = sim.wall_state()
     return bool(np.min(x - r) <= xw or np.max(x + r) >= xw + sim.bed.box_width)
+
+
+def _rotation_sampler(sim: dem.Simulation, frequency: float, duration: float, shake_step: int,
+                      at: list) -> dict[str, list[float]]:
+    """Append to ``at`` a sampler of the body's rotation, ROTATION_SAMPLES_PER_PERIOD per period.
+
+    Returns the dict of lists it fills (the sample at the start of shaking included). Sampling
+    reads the state only: the trajectory is the same with or without it.
+    """
+    out: dict[str, list[float]] = {"t": [], "theta_deg": [], "omega_deg_s": [], "torque_Nm": [],
+                                   "wall_x_mm": []}
+
+    def take(_=None):
+        out["t"].append((sim.step - shake_step) * sim.dt)
+        out["theta_deg"].append(math.degrees(ob.tilt(sim)))
+        out["omega_deg_s"].append(math.degrees(float(sim.bomg[0])))
+        out["torque_Nm"].append(float(sim.btorque[0]))
+        out["wall_x_mm"].append(sim.wall_state()[0] * 1e3)
+
+    take()
+    rate = ROTATION_SAMPLES_PER_PERIOD * frequency
+    n = math.floor(duration * rate + 1e-9)
+    at.append(([round(k / (rate * sim.dt)) for k in range(1, n + 1)], take))
+    return out
 
 
 class _Toppled(Exception):
@@ -279,7 +315,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     try:
         sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
         mass, rho_eff = body_mass(sim, body, sc.density_ratio)
-        dem.place_body(sim, body, 0.5 * p.bed.box_width, mass)
+        dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
         sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
         z_placed = float(ob.reference_point(sim)[1])
         if recorder is not None:
@@ -307,6 +343,9 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
                 raise _Toppled
 
         at = [(sample_steps, sample)]
+        rot: dict[str, list[float]] = {}
+        if sc.kind == "sinusoid":
+            rot = _rotation_sampler(sim, sc.frequency, duration, shake_step, at)
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
@@ -357,11 +396,17 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     }
     if toppled_at:
         metrics["topple_time_s"] = float(toppled_at[0])
+    rotation = {k: np.asarray(v) for k, v in rot.items()}
+    if rotation:
+        ramp = p.shake.ramp_periods if sc.ramp_periods is None else sc.ramp_periods
+        rect = rectification.measure(rotation["t"], rotation["theta_deg"], sc.frequency, ramp)
+        if rect.n_periods:  # present only with a whole period after the ramp (like topple_time_s)
+            metrics.update(rect.metrics())
     terms = reward.terms(metrics)
     metrics["wall_time_s"] = time.perf_counter() - wall0
     result = Result(design=design, scenario=sc_in.name, seed=seed, preset=p.name, metrics=metrics,
                     reward=reward.scalar(terms), reward_terms=terms, t=t, h_mm=h_mm, theta_deg=theta_deg,
-                    resolved_scenario=sc, segment_torques=ob.segment_torques(sim))
+                    resolved_scenario=sc, segment_torques=ob.segment_torques(sim), rotation=rotation)
     if recorder is not None:
         recorder.finish(result)
     return result, sim

@@ -1,6 +1,6 @@
 """Matplotlib figures (PNG, Agg backend) from saved evaluation results.
 
-Input format (written by the agents/campaign code or by hand):
+Input format (written by the studies and agents code or by hand):
 
 - **Results table**: ``.parquet``, ``.csv`` or ``.jsonl`` (one JSON object per line), one row
   per evaluation, columns as :meth:`shake_env.Result.to_dict`: ``design_*`` fields,
@@ -9,7 +9,7 @@ Input format (written by the agents/campaign code or by hand):
   column names the designs in legends; otherwise the study's four bodies are recognised
   and other designs are labelled by the ``design_*`` fields that differ.
 - **Time series**: one ``.npz`` per row with arrays ``t`` (s since shaking began),
-  ``h_mm`` and ``theta_deg``, written by :func:`save_series` as
+  ``h_mm`` and ``theta_deg``, written by :func:`shake_env.series.save_series` as
   ``<series dir>/<series_id(row)>.npz``. The default series folder is ``series/`` next to
   the table. A ``series`` column, if present, gives each row's file explicitly (relative to
   the table's folder).
@@ -22,15 +22,13 @@ Input format (written by the agents/campaign code or by hand):
 Figures (:func:`make_figures`, ``shake-env plot RESULTS --out DIR``):
 
 - ``timeseries_<scenario>.png`` (and ``.svg``): h(t) and theta(t), mean +- 1 sigma over seeds per
-  design, with the reduced sinking model (SPEC section 7) fitted to each mean h(t), dashed;
+  design, with the reduced sinking model (docs/physics.md section 7) fitted to each mean h(t), dashed;
 - ``sink_tilt_vs_gamma.png``: final sink and maximum tilt vs Gamma per design (mean +- 1 sigma);
 - ``snapshot_<series_id>.png``: initial and final grains over the pressure field.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
 import re
 from collections.abc import Mapping
 from pathlib import Path
@@ -38,68 +36,10 @@ from typing import Any
 
 import numpy as np
 
-SERIES_KEYS = ("t", "h_mm", "theta_deg")
-"""Arrays of a time-series file."""
+from .series import load_series, norm_value, series_id
 
 
 # ---------------------------------------------------------------------------------------- files
-def _norm(v: Any) -> str:
-    if isinstance(v, bool | np.bool_):
-        return str(bool(v))
-    if isinstance(v, int | float | np.integer | np.floating):
-        return format(float(v), ".12g")
-    return str(v)
-
-
-def series_id(row: Mapping[str, Any]) -> str:
-    """Stable id of one evaluation from its table row (or ``Result.to_dict()``).
-
-    A hash of the ``design_*`` fields, ``scenario``, ``seed`` and ``preset`` (numbers
-    normalised to 12 significant digits, so a row read back from CSV gives the same id).
-    """
-    keys = sorted(k for k in row.keys() if str(k).startswith("design_") and k != "design_label")
-    keys += ["scenario", "seed", "preset"]
-    missing = [k for k in ("scenario", "seed", "preset") if k not in row]
-    if missing:
-        raise KeyError(f"row lacks {missing}; series_id needs design_*, scenario, seed, preset")
-    text = json.dumps({k: _norm(row[k]) for k in keys}, sort_keys=True)
-    return "s" + hashlib.sha1(text.encode()).hexdigest()[:12]
-
-
-def save_series(result: Any, folder: str | Path) -> Path:
-    """Write ``result.t``, ``result.h_mm``, ``result.theta_deg`` to ``folder/<series_id>.npz``.
-
-    Args:
-        result: a :class:`shake_env.Result` (or anything with ``to_dict()`` and those arrays).
-        folder: destination folder (created).
-
-    Returns:
-        The file written.
-    """
-    return write_series(Path(folder) / f"{series_id(result.to_dict())}.npz",
-                        *(getattr(result, k) for k in SERIES_KEYS))
-
-
-def write_series(path: str | Path, t, h_mm, theta_deg) -> Path:
-    """Write t (s), h (mm) and theta (deg) to the ``.npz`` file ``path`` (folder created)."""
-    path = Path(path)
-    arrays = {k: np.asarray(v, dtype=float) for k, v in zip(SERIES_KEYS, (t, h_mm, theta_deg), strict=True)}
-    if not len(arrays["t"]) == len(arrays["h_mm"]) == len(arrays["theta_deg"]):
-        raise ValueError("t, h_mm and theta_deg must have the same length")
-    path.parent.mkdir(parents=True, exist_ok=True)
-    np.savez(path, **arrays)
-    return path
-
-
-def load_series(path: str | Path) -> dict[str, np.ndarray]:
-    """Read a time-series file written by :func:`save_series`."""
-    with np.load(path) as f:
-        missing = [k for k in SERIES_KEYS if k not in f]
-        if missing:
-            raise ValueError(f"{path} lacks arrays {missing} (needs {SERIES_KEYS})")
-        return {k: np.asarray(f[k]) for k in SERIES_KEYS}
-
-
 def load_results(path: str | Path):
     """The results table as a pandas DataFrame (``.parquet``, ``.csv``, ``.jsonl``/``.json``)."""
     import pandas as pd
@@ -172,11 +112,11 @@ def design_labels(df) -> list[str]:
     for _, row in df.iterrows():
         name = None
         for ref, d in refs.items():
-            if d and all(f"design_{k}" in row and _norm(row[f"design_{k}"]) == _norm(v)
+            if d and all(f"design_{k}" in row and norm_value(row[f"design_{k}"]) == norm_value(v)
                          for k, v in d.items()):
                 name = ref.replace("_", "-")
                 break
-        labels.append(name or ", ".join(f"{c[7:]}={_norm(row[c])}" for c in varying))
+        labels.append(name or ", ".join(f"{c[7:]}={norm_value(row[c])}" for c in varying))
     return labels
 
 
@@ -201,7 +141,8 @@ def gamma_of(df) -> np.ndarray:
 
 
 # ---------------------------------------------------------------------------------------- figures
-def _pyplot():
+def pyplot():
+    """``matplotlib.pyplot`` on the Agg backend (PNG files, no display needed)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -231,7 +172,7 @@ def mean_band(series: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray
 
 
 def _overlay_sink_model(ax, t: np.ndarray, h: np.ndarray, color) -> None:
-    """Dashed: the better-fitting inertia-free sinking model (SPEC section 7) fitted to mean h(t)."""
+    """Dashed: the better-fitting inertia-free sinking model (docs/physics.md section 7), fit to mean h(t)."""
     from .sinkmodel import fit_best
 
     try:
@@ -250,7 +191,7 @@ def plot_time_series(df, table_dir: Path, series_dir: Path, out: Path) -> list[P
     better of p = 0 and p = 1) fitted to each design's mean h(t). Each figure is written as PNG
     and as SVG.
     """
-    plt = _pyplot()
+    plt = pyplot()
     df = df.assign(_label=design_labels(df))
     written = []
     for scenario, sdf in df.groupby("scenario", sort=True):
@@ -292,7 +233,7 @@ def plot_vs_gamma(df, out: Path, name: str = "sink_tilt_vs_gamma", title: str = 
 
     Writes ``<out>/<name>.png`` and ``.svg``; returns the PNG's path (None without Gamma values).
     """
-    plt = _pyplot()
+    plt = pyplot()
     need = [c for c in ("final_sink_mm", "max_tilt_deg") if c not in df.columns]
     if need:
         raise ValueError(f"results table lacks {need}")
@@ -354,7 +295,7 @@ def _draw_state(ax, state: Mapping[str, np.ndarray], vmax: float) -> Any:
 
 def plot_snapshots(initial: str | Path, final: str | Path, out: str | Path, title: str = "") -> Path:
     """Initial and final grains over the pressure field (files from :func:`save_state`)."""
-    plt = _pyplot()
+    plt = pyplot()
     states = []
     for p in (initial, final):
         with np.load(p) as f:
@@ -404,7 +345,50 @@ def make_figures(results: str | Path, out: str | Path, series_dir: str | Path | 
     return written
 
 
-__all__ = ["SERIES_KEYS", "design_labels", "gamma_of", "load_results", "load_series", "make_figures",
-           "mean_band", "plot_snapshots", "plot_time_series", "plot_vs_gamma", "save_series",
-           "save_state", "series_id", "write_series"]
+__all__ = ["design_labels", "gamma_of", "load_results", "make_figures", "mean_band", "plot_snapshots",
+           "plot_time_series", "plot_vs_gamma", "pyplot", "save_state"]
 
+
+
+def plot_rotation(rotations: Mapping[str, Mapping[str, np.ndarray]], out: str | Path,
+                  t_max: float = 1.0, title: str = "", frequency: float | None = 5.0) -> Path:
+    """The study's rotation figure: theta, Omega, torque about the centre of mass and x_w(t).
+
+    One column per body (``rotations``: label -> :attr:`shake_env.Result.rotation`), the four
+    quantities stacked over the first ``t_max`` s, with the drive's periods (``frequency``, Hz;
+    None: unmarked) as faint lines, so a reader
+    sees whether each oscillation's rotation is turned back (rectified) or kept (ratcheted).
+
+    Returns:
+        The PNG written to ``out``.
+    """
+    if not rotations:
+        raise ValueError("rotations: give at least one body's rotation series")
+    plt = pyplot()
+    rows = (("theta_deg", "θ (deg)"), ("omega_deg_s", "Ω (deg/s)"), ("torque_Nm", "τ about COM (N m)"),
+            ("wall_x_mm", "x_w (mm)"))
+    fig, axes = plt.subplots(len(rows), len(rotations), figsize=(4.2 * len(rotations), 7.5),
+                             sharex=True, squeeze=False)
+    for c, (label, rot) in enumerate(rotations.items()):
+        t = np.asarray(rot["t"])
+        keep = t <= t_max + 1e-9
+        for r, (key, name) in enumerate(rows):
+            ax = axes[r, c]
+            if frequency:
+                for k in range(1, int(t_max * frequency + 1e-9) + 1):
+                    ax.axvline(k / frequency, color="0.8", lw=0.6, zorder=0)
+            ax.plot(t[keep], np.asarray(rot[key])[keep], lw=1.0)
+            if r == 0:
+                ax.set_title(label)
+            if c == 0:
+                ax.set_ylabel(name)
+            ax.grid(alpha=0.3)
+        axes[-1, c].set_xlabel("t since shaking began (s)")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=120)
+    plt.close(fig)
+    return out

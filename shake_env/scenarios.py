@@ -7,7 +7,7 @@ lists. :meth:`Scenario.resolve` draws one concrete (fixed) scenario from a
 
 Kinds:
 
-- ``"sinusoid"`` (SPEC section 5): ``x_w = A s(t) sin(2 pi f t)``, ``A = Gamma g/(2 pi f)^2``,
+- ``"sinusoid"`` (docs/physics.md section 5): ``x_w = A s(t) sin(2 pi f t)``, ``A = Gamma g/(2 pi f)^2``,
   with the preset's cosine ramp ``s(t)`` over ``ramp_periods`` periods. Gamma is fixed
   (``gamma``), drawn from a list (``gamma_choices``) or uniform in a range (``gamma_range``).
 - ``"kanai-tajimi"``: a synthetic earthquake. White noise is filtered by the Kanai-Tajimi
@@ -58,7 +58,7 @@ class Scenario:
             accelerogram: the record's length).
         ramp_periods: sinusoid smooth start, periods; None = the preset's.
         density_ratio: building bulk density / bed effective density, in (0, 10]; the body's
-            volume is its area times its own 1 mm thickness (SPEC section 4 read literally,
+            volume is its area times its own 1 mm thickness (docs/physics.md section 4 read literally,
             :func:`shake_env.evaluate.body_mass`), so 1 is the study's building and 2.5
             (:data:`shake_env.evaluate.AREAL_DENSITY_RATIO`) gives it the bed's mass per unit area.
         density_ratio_range: draw the density ratio uniformly in [lo, hi] instead.
@@ -360,7 +360,7 @@ def load_accelerogram(path: str | Path) -> tuple[np.ndarray, np.ndarray]:
 
 # ---------------------------------------------------------------------- registry
 STUDY_GAMMAS = (0.16, 0.25, 0.5, 1.0, 1.25, 1.5)
-"""The study's Gamma values (SPEC section 5)."""
+"""The study's Gamma values (docs/physics.md section 5)."""
 
 
 def _registry() -> dict[str, Scenario]:

@@ -1,4 +1,4 @@
-"""The reduced model of sinking (SPEC section 7): fits to h(t) and the Newtonian equation.
+"""The reduced model of sinking (docs/physics.md section 7): fits to h(t) and the Newtonian equation.
 
 A building sinks into a layer fluidised to depth ``h_f`` by the shaking:
 
@@ -247,7 +247,8 @@ def integrate(
     """Integrate ``m h'' + D' gamma h' + rho_sl S' g h^(p+1)/((p+1) h_f^p) = m g`` at times ``t``.
 
     With ``theta`` (a callable of t, or an array of the tilt at ``t``, radians) the tilted form:
-    ``D' = D / cos theta(t)``, ``S' = S / cos theta(t)`` (SPEC section 7); else ``D' = D``, ``S' = S``.
+    ``D' = D / cos theta(t)``, ``S' = S / cos theta(t)`` (docs/physics.md section 7); else ``D' = D``,
+    ``S' = S``.
     The sink is clamped at 0 inside the power (the layer does not push a body up out of it).
 
     Returns:

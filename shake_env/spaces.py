@@ -10,7 +10,7 @@ each feature mapped affinely from its range and clipped:
 1    frequency_hz    [0, 10]      shaking frequency f, or Kanai-Tajimi f_g (0 for a
                                   user accelerogram)
 2    density_ratio   [0, 2]       building bulk density / bed effective density
-                                  (1 = the study's building, SPEC section 4 literally)
+                                  (1 = the study's building, docs/physics.md section 4 literally)
 3    broadband       {0, 1}       0 = sinusoid, 1 = earthquake-like record
 ===  ==============  ===========  ==================================================
 

@@ -20,7 +20,7 @@ entity                              content
                                     tracking group (``color_by``)
 ``/world/walls``                    side walls and floor at the shaker position x_w(t)
 ``/world/intruder/particles``       the body's outer lattice particles
-``/world/intruder/segments``        one strip per segment (SPEC section 6), coloured by its
+``/world/intruder/segments``        one strip per segment (docs/physics.md section 6), coloured by its
                                     torque about the COM (blue clockwise, red
                                     counter-clockwise), labels are the segment names
 ``/world/intruder/force``           net contact force arrow from the COM
@@ -71,7 +71,7 @@ TARGETS_HELP = "None (in memory), 'spawn', 'serve' or a path ending in .rrd"
 APPLICATION_ID = "shake_env"
 
 GROUP_NAMES = ("under", "left", "right", "other")
-"""Tracking groups (SPEC section 6): grains that start under, left of, right of the body."""
+"""Tracking groups (docs/physics.md section 6): grains that start under, left of, right of the body."""
 
 GROUP_COLORS = np.array([[230, 159, 0], [86, 180, 233], [0, 158, 115], [150, 150, 150]], np.uint8)
 
@@ -119,7 +119,7 @@ def steps_per_frame(dt: float, frame_rate: float) -> int:
 
 
 def tracking_groups(sim: dem.Simulation, b: int = 0) -> np.ndarray:
-    """Tracking group of each grain relative to body ``b`` now (SPEC section 6).
+    """Tracking group of each grain relative to body ``b`` now (docs/physics.md section 6).
 
     Grains whose centre lies within the body's horizontal extent and below its centre are
     ``0`` (under); grains left of the body's left edge ``1`` (left); right of its right edge
@@ -605,7 +605,7 @@ class StateRecorder:
     Writes ``folder/<name>_initial.npz`` at the first ``"shake"`` frame (the start of
     shaking) and ``folder/<name>_final.npz`` at :meth:`finish` (the state the last frame
     saw), both with :func:`shake_env.plots.save_state`. ``name`` defaults to
-    :func:`shake_env.plots.series_id` of the result, so ``shake-env plot`` finds the files;
+    :func:`shake_env.series.series_id` of the result, so ``shake-env plot`` finds the files;
     the initial file is then renamed at :meth:`finish`.
 
     Args:
@@ -637,7 +637,8 @@ class StateRecorder:
 
     def finish(self, result: Any) -> None:
         """Save the final state under the result's series id (or ``name``)."""
-        from .plots import save_state, series_id
+        from .plots import save_state
+        from .series import series_id
 
         if self._sim is None:
             raise RuntimeError("finish() before start()")

@@ -1,6 +1,6 @@
 """Slow, obviously correct reference implementations for the DEM kernels (STUMPY style).
 
-Plain Python loops and 2-vectors, written from SPEC section 3 and not from the kernels:
+Plain Python loops and 2-vectors, written from docs/physics.md section 3 and not from the kernels:
 each function states the law it implements. The kernels must agree with these to round-off.
 
 Conventions (the engine's public ones): x to the right, z up, rotations counter-clockwise
@@ -70,7 +70,8 @@ def all_forces(params: dict, pos, vel, omega, radius, cmass, body, hist: dict, w
     """Forces and torques on every particle from every contact (pairs and walls).
 
     Args:
-        params: ``kn, kt, gamma_n, gamma_t, mu, mu_wall, box_w``.
+        params: ``kn, kt, gamma_n, gamma_t, mu, mu_wall, box_w`` and optionally ``mu_floor``
+            (default ``mu_wall``) and ``mu_body`` (a pair with a body member; default ``mu``).
         pos, vel, omega, radius: particle state (N, 2), (N, 2), (N,), (N,).
         cmass: mass each particle brings to a contact (a body member: its body's mass).
         body: body index per particle, -1 for grains; pairs of one body are skipped.
@@ -103,7 +104,8 @@ def all_forces(params: dict, pos, vel, omega, radius, cmass, body, hist: dict, w
             rj_c = radius[j] * nrm
             v_rel = (vel[i] + _cross_w(omega[i], ri_c)) - (vel[j] + _cross_w(omega[j], rj_c))
             m_eff = cmass[i] * cmass[j] / (cmass[i] + cmass[j])
-            fn, ft, xi = contact_force(p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], m_eff,
+            mu = p.get("mu_body", p["mu"]) if max(body[i], body[j]) >= 0 else p["mu"]
+            fn, ft, xi = contact_force(p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], mu, m_eff,
                                        delta, nrm, v_rel, hist.get((i, j), 0.0), dt)
             f = fn * nrm + ft * np.array([-nrm[1], nrm[0]])
             force[i] += f
@@ -125,7 +127,8 @@ def all_forces(params: dict, pos, vel, omega, radius, cmass, body, hist: dict, w
             nrm = normals[w]
             ri_c = -radius[i] * nrm
             v_rel = vel[i] + _cross_w(omega[i], ri_c) - np.array([vw, 0.0])
-            fn, ft, xi = contact_force(p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu_wall"],
+            mu_w = p.get("mu_floor", p["mu_wall"]) if w == 2 else p["mu_wall"]
+            fn, ft, xi = contact_force(p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], mu_w,
                                        cmass[i], delta, nrm, v_rel, whist[i, w], dt)
             f = fn * nrm + ft * np.array([-nrm[1], nrm[0]])
             force[i] += f

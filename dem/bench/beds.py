@@ -1,6 +1,6 @@
 """The benchmark's standard bed and its cache of settled states.
 
-The standard bed is SPEC section 2 (4000 grains, r in [1, 1.5] mm, 1050 kg/m^3, 30 cm box,
+The standard bed is docs/physics.md section 2 (4000 grains, r in [1, 1.5] mm, 1050 kg/m^3, 30 cm box,
 25 cm fill region) with the study's contact law softened to ``k_n = 1.2e4 N/m``
 (:meth:`dem.ContactParams.study`), ``dt = t_c/50`` (:func:`dem.time_step`), shaken at
 Gamma = 1, f = 5 Hz, with the No-ring intruder (41 x 41 lattice) placed and settled.
@@ -35,15 +35,15 @@ STANDARD_KN = 1.2e4
 """Normal stiffness of the standard benchmark bed, N/m (issue 2 section 4)."""
 
 INTRUDER_LATTICE = (41, 41)
-"""The No-ring intruder: a 41 x 41 lattice of 1 mm particles (SPEC section 4)."""
+"""The No-ring intruder: a 41 x 41 lattice of 1 mm particles (docs/physics.md section 4)."""
 
 
 def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: float = 0.30,
                     fill_height: float = 0.25) -> Preset:
-    """The benchmark bed: SPEC section 2 with the study's contact law at stiffness ``kn``.
+    """The benchmark bed: docs/physics.md section 2 with the study's contact law at stiffness ``kn``.
 
     ``dt = t_c/50`` at the smallest reduced mass, Gamma = 1 at 5 Hz with a one-period
-    cosine ramp, settling threshold 1e-7 J (SPEC section 4).
+    cosine ramp, settling threshold 1e-7 J (docs/physics.md section 4).
 
     Args:
         kn: normal stiffness, N/m (1.2e4 standard, 1.2e7 the paper's).
@@ -55,7 +55,7 @@ def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: fl
     return make_preset(
         f"bench-kn{kn:g}-n{n_grains}", kn, bed,
         ShakeParams(gamma=1.0, frequency=5.0, duration=1.0, ramp_periods=1.0),
-        description="benchmark bed (SPEC section 2) at a chosen kn", trades="benchmark only",
+        description="benchmark bed (docs/physics.md section 2) at a chosen kn", trades="benchmark only",
         max_overlap_ratio=0.1, ke_threshold=1e-7, settle_max_time=5.0, body_settle_max_time=3.0)
 
 
@@ -104,7 +104,7 @@ def cached_bed(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE,
 
 
 def intruder_mass(sim: Simulation, nx: int, nz: int) -> float:
-    """Isodensity mass of an ``nx`` x ``nz`` lattice body for this bed, kg (SPEC section 4)."""
+    """Isodensity mass of an ``nx`` x ``nz`` lattice body for this bed, kg (docs/physics.md section 4)."""
     body = rectangle_body(nx, nz)
     d_mean = 2.0 * float(sim.radius[: sim.n_grains].mean())
     return body.mass_for_density(ob.effective_density(sim) * d_mean)

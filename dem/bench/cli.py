@@ -1,7 +1,7 @@
 """Benchmark of the DEM engine (``python -m dem.bench``), optionally side by side with LAMMPS.
 
 The command line: flags, their checks, and :func:`main`, which hands the parsed flags to
-:func:`dem.bench.report.run_benchmark`. The standard bed is SPEC section 2 with the study's
+:func:`dem.bench.report.run_benchmark`. The standard bed is docs/physics.md section 2 with the study's
 contact law softened to ``k_n = 1.2e4 N/m``, shaken at Gamma = 1, f = 5 Hz, with the No-ring
 intruder (:mod:`dem.bench.beds`); settled beds are cached in ``--cache DIR``.
 
@@ -12,7 +12,8 @@ Sub-benchmarks: ``--presets`` (one ``tiny``/``fast`` design evaluation each, and
 overlap ratio while shaking at Gamma = 1.5), ``--scaling`` (throughput and memory per grain
 at N = 1000 ... 64000), ``--workers 1,2`` (design evaluations per hour with spawn worker
 processes), ``--peer lammps`` (the same shaken bed in LAMMPS's GRANULAR package, see
-:mod:`dem.bench.peer` and :mod:`dem.bench.lammps`).
+:mod:`dem.bench.peer` and :mod:`dem.bench.lammps`). ``--markdown PATH`` also writes the figures
+measured as a Markdown table.
 """
 
 from __future__ import annotations
@@ -83,5 +84,7 @@ def main(argv: list[str] | None = None) -> int:
                     help="alternate dem and LAMMPS this many times, keep each one's best (--peer)")
     ap.add_argument("--no-eval", action="store_true", help="skip the design evaluations")
     ap.add_argument("--no-profile", action="store_true", help="skip the step profile")
+    ap.add_argument("--markdown", type=Path, default=None, metavar="PATH",
+                    help="also write the measured figures as a Markdown table to PATH (docs/benchmarks.md)")
     a = ap.parse_args(argv)
     return run_benchmark(a)

@@ -2,16 +2,22 @@
 
 :func:`run_benchmark` takes the parsed flags of :func:`dem.bench.cli.main`, runs the chosen
 measurements in order and prints one line (or block) per figure to stdout, each ending with
-the machine's load average; progress messages go to stderr.
+the machine's load average; progress messages go to stderr. With ``--markdown PATH`` it also
+writes the figures it measured as a Markdown table (:func:`write_markdown`), with the machine
+and the command line, for docs/benchmarks.md.
 """
 
 from __future__ import annotations
 
 import argparse
 import math
+import os
+import platform
+import sys
+from pathlib import Path
 
 from ..params import ShakeParams
-from ..presets import get_preset
+from ..presets import get_preset, steps_per_contact
 from .beds import INTRUDER_LATTICE, cached_bed, shaken_standard, standard_preset
 from .evaluation import evaluate_design, evaluations_per_hour
 from .peer import KE_TOLERANCE, PeerResult, peer_lammps
@@ -22,6 +28,42 @@ from .timing import load_avg, peak_rss_bytes, state_bytes, time_steps, warm_up
 
 def _mib(b: float) -> str:
     return f"{b / 2**20:.1f} MiB"
+
+
+def _sci(x: float) -> str:
+    """``x`` to 3 significant digits, exponents written as ``1.72e7``."""
+    return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
+
+
+def machine_description() -> str:
+    """The CPU model (from ``/proc/cpuinfo`` where there is one), the core count and the OS."""
+    model = platform.processor() or platform.machine()
+    try:
+        with open("/proc/cpuinfo") as fh:
+            for line in fh:
+                if line.startswith("model name"):
+                    model = line.split(":", 1)[1].strip()
+                    break
+    except OSError:
+        pass
+    return f"{model}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
+
+
+def write_markdown(path: Path, figures: list[tuple[str, str]], argv: list[str] | None = None) -> None:
+    """Write ``figures`` ((figure, value) rows, in the order measured) as a Markdown table.
+
+    The header names the machine (:func:`machine_description`) and the command that measured
+    them, so the table can replace the figures of docs/benchmarks.md as they stand.
+    """
+    cmd = " ".join(["python -m dem.bench", *(sys.argv[1:] if argv is None else argv)])
+    lines = ["<!-- written by python -m dem.bench --markdown; do not edit by hand -->", "",
+             f"Measured by `{cmd}` on {machine_description()}; serial, one process"
+             " (the per-hour figures: spawn workers).", "",
+             "| figure | value |", "|---|---|"]
+    lines += [f"| {name} | {value} |" for name, value in figures]
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines) + "\n")
 
 
 def _print_peer(r: PeerResult) -> None:
@@ -54,6 +96,7 @@ def _print_peer(r: PeerResult) -> None:
 def run_benchmark(a: argparse.Namespace) -> int:
     """Run the measurements ``a`` (flags of :func:`dem.bench.cli.main`) asks for and print them."""
     quick = a.quick
+    figures: list[tuple[str, str]] = []  # (figure, value) for --markdown, in the order measured
     n_steps = a.steps if a.steps is not None else (2000 if quick else 20000)
     skip = a.skip if a.skip is not None else (0.0 if quick else 0.2)
     if quick:
@@ -64,7 +107,8 @@ def run_benchmark(a: argparse.Namespace) -> int:
     print(f"dem benchmark: {preset.bed.n_grains} grains, r in [{preset.bed.r_min * 1e3:g}, "
           f"{preset.bed.r_max * 1e3:g}] mm, box {preset.bed.box_width * 100:g} cm, "
           f"kn = {preset.contact.kn:g} N/m, "
-          f"dt = {preset.solver.dt:.3e} s (t_c/50), skin {preset.solver.skin * 1e3:g} mm, "
+          f"dt = {preset.solver.dt:.3e} s (t_c/{steps_per_contact(preset):.0f}), "
+          f"skin {preset.solver.skin * 1e3:g} mm, "
           f"Gamma = {preset.shake.gamma:g} at {preset.shake.frequency:g} Hz, No-ring intruder "
           f"{INTRUDER_LATTICE[0]}x{INTRUDER_LATTICE[1]}")
     print(f"  machine: {load_avg()} (shared: timings are inflated by contention)")
@@ -76,12 +120,22 @@ def run_benchmark(a: argparse.Namespace) -> int:
           f"{tp.steps_per_s:.0f} steps/s, {tp.grain_steps_per_s:.3e} grain-steps/s "
           f"({sim.n_grains} grains + {n_body} intruder surface particles; {tp.rebuilds} rebuilds)"
           f"  [{tp.load}]")
+    figures.append((f"throughput, {sim.n_grains} grains + No-ring intruder, k_n = {preset.contact.kn:g} N/m, "
+                    f"{n_steps} shaken steps after {skip:g} s",
+                    f"{tp.steps_per_s:.0f} steps/s, **{_sci(tp.grain_steps_per_s)} grain-steps/s**"))
     if not a.no_profile:
         prof = profile_step(sim, max(200, n_steps // 10))
         print("  profile:")
         for line in prof.lines():
             print("  " + line)
+        reb = prof.rebuild * prof.rebuilds_per_step
+        figures.append(("step profile: best step = forces + rebuilds + integration and the rest",
+                        f"{(prof.step + reb) * 1e6:.0f} us = {prof.forces * 1e6:.0f} + {reb * 1e6:.1f} + "
+                        f"{prof.rest * 1e6:.0f} us; "
+                        f"{prof.pairs_per_particle:.2f} list pairs, {prof.contacts_per_particle:.2f} "
+                        "contacts per particle"))
     print(f"  state: {state_bytes(sim) / sim.n_grains:.0f} bytes/grain ({_mib(state_bytes(sim))})")
+    figures.append(("simulation arrays", f"{state_bytes(sim) / sim.n_grains:.0f} bytes per grain"))
     names = a.eval_presets or (["tiny"] if quick else ["fast", "tiny"])
     if not a.no_eval:
         for name in names:
@@ -91,6 +145,8 @@ def run_benchmark(a: argparse.Namespace) -> int:
             print(f"  design evaluation {name}: {ev.wall:.1f} s wall ({ev.settle_wall:.1f} s release+settle, "
                   f"{ev.steps} steps; h = {ev.depth * 1e3:.2f} mm, theta = {math.degrees(ev.tilt):.2f} deg)"
                   f"  [{ev.load}]")
+            figures.append((f"one `{name}` design evaluation (No-ring, bed cached, in-process)",
+                            f"**{ev.wall:.1f} s** ({ev.steps} steps)"))
     if a.presets:
         for name in names:
             p = get_preset(name)
@@ -98,9 +154,12 @@ def run_benchmark(a: argparse.Namespace) -> int:
             print(f"  preset {name}: largest overlap ratio while shaking at Gamma = 1.5: "
                   f"{ev.max_overlap_shaking:.4f} (of min(r_i, r_j); limit {p.solver.max_overlap_ratio:g}); "
                   f"evaluation {ev.wall:.1f} s  [{ev.load}]")
+            figures.append((f"`{name}`: largest overlap while shaking at Gamma = 1.5 (of min(r_i, r_j))",
+                            f"{ev.max_overlap_shaking:.3f} (guard {p.solver.max_overlap_ratio:g})"))
     if a.scaling:
         print("  scaling (beds cut from side-by-side copies of the settled bed, shaken with the wiggle law):")
         base = None
+        costs = []
         settled = cached_bed(preset, 0, a.cache)
         for n in a.scaling_n:
             steps = (200 if quick else 1000) if a.steps is None else n_steps
@@ -111,19 +170,37 @@ def run_benchmark(a: argparse.Namespace) -> int:
                   f"{cost * 1e9:.1f} ns/grain-step "
                   f"({cost / base:.2f}x N = first), {nbytes / n:.0f} bytes/grain, {pairs:.2f} pairs/grain, "
                   f"best of 5 x {tpn.n_steps} steps, {tpn.rebuilds} rebuilds in all  [{tpn.load}]")
+            costs.append(f"{cost * 1e9:.0f}")
+        figures.append((f"scaling, ns per grain-step at N = {' / '.join(str(n) for n in a.scaling_n)}",
+                        " / ".join(costs)))
     if a.workers:
         for w in a.workers:
             for name in a.workers_preset:  # presets alternate per worker count: side by side
                 per_h, wall = evaluations_per_hour(name, w, a.evals_per_worker * w, a.cache)
                 print(f"  {name} evaluations with {w} spawn worker(s): {per_h:.0f} per hour "
                       f"({a.evals_per_worker * w} in {wall:.1f} s)  [{load_avg()}]")
+                figures.append((f"`{name}` design evaluations per hour, {w} spawn worker(s)",
+                                f"{per_h:.0f} ({a.evals_per_worker * w} evaluations)"))
     if a.peer == "lammps":
         soft = a.peer_steps or (2000 if quick else 20000)
         stiff = a.peer_stiff_steps or (500 if quick else 5000)
+        peers = []
         for kn, steps in ((preset.contact.kn, soft), (1.2e7, stiff)):
-            _print_peer(peer_lammps(kn, steps, a.cache, rounds=a.rounds, base=preset))
+            peers.append(peer_lammps(kn, steps, a.cache, rounds=a.rounds, base=preset))
+            _print_peer(peers[-1])
         if a.peer_intruder:
-            _print_peer(peer_lammps(preset.contact.kn, soft, a.cache, rounds=a.rounds, base=preset,
-                                    intruder=True))
+            peers.append(peer_lammps(preset.contact.kn, soft, a.cache, rounds=a.rounds, base=preset,
+                                     intruder=True))
+            _print_peer(peers[-1])
+        for r in peers:
+            figures.append((f"dem / LAMMPS, k_n = {r.kn:g} N/m, {r.n_steps} steps, "
+                            + ("No-ring intruder (LAMMPS `fix rigid`)" if r.intruder else "no intruder"),
+                            f"{_sci(r.dem.grain_steps_per_s)} / {_sci(r.lammps_gsps(r.lammps))} "
+                            "grain-steps/s: "
+                            f"**{r.ratio:.2f}x** (mean-KE rel. diff {r.ke_check()[2]:.1e})"))
     print(f"  peak memory (RSS): {_mib(peak_rss_bytes())}")
+    figures.append(("peak memory (RSS) of the benchmark process", _mib(peak_rss_bytes())))
+    if a.markdown is not None:
+        write_markdown(a.markdown, figures)
+        print(f"  figures written to {a.markdown}", file=sys.stderr)
     return 0

@@ -34,7 +34,7 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     out = tmp_path / "study"
     # the console script with a spawn pool: its workers re-import a main module that imports numba
     script = Path(sys.executable).with_name("shake-env")
-    prog = [str(script)] if script.exists() else [sys.executable, "-m", "shake_env.cli"]
+    prog = [str(script)] if script.exists() else [sys.executable, "-m", "shake_cli"]
     cmd = [*prog, "optimize", "--method", "random", "--preset", "tiny", "--budget", "3", "--seed", "5",
            "--bed-seeds", "0", "--workers", "1", "--no-references", "--no-plots", "--no-progress",
            "--out", str(out), "--cache-dir", bed_cache]

@@ -67,7 +67,7 @@ def test_unknown_preset_is_refused_before_the_study(tmp_path, capsys):
     import pytest
 
     from agents import StudyConfig
-    from shake_env.cli import main as cli_main
+    from shake_cli import main as cli_main
 
     with pytest.raises(ValueError, match="unknown preset 'nope'"):
         StudyConfig(method="random", preset="nope")

@@ -5,7 +5,7 @@ Law: for ``m_eff delta'' + m_eff gamma_n delta' + k_n delta = 0`` started at ``d
 ``w_d = sqrt(k_n/m_eff - gamma_n^2/4)``; the textbook restitution is ``e = exp(-gamma_n t_c/2)``
 and the contact time ``t_c = pi / w_d`` (``dem.restitution``, ``dem.contact_time(..., "exact")``).
 
-The engine clamps the normal force at zero (SPEC section 3: it never pulls). Near the end of
+The engine clamps the normal force at zero (docs/physics.md section 3: it never pulls). Near the end of
 the unclamped contact ``k_n delta + m_eff gamma_n delta'`` turns negative while the grains still
 overlap; with the clamp the force vanishes at that instant ``t*`` and the grains leave with the
 velocity they have then, which is *larger* than the textbook one. ``clamped_collision`` below

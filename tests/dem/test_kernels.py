@@ -16,7 +16,7 @@ import dem
 from dem import kernels
 
 PARAMS = {"kn": 1.0e4, "kt": 2.0 / 7.0 * 1.0e4, "gamma_n": 300.0, "gamma_t": 30.0, "mu": 0.3,
-          "mu_wall": 0.45, "box_w": 0.02}
+          "mu_wall": 0.45, "mu_floor": 0.6, "mu_body": 0.5, "box_w": 0.02}
 
 
 def random_state(seed: int):
@@ -80,8 +80,9 @@ def test_compute_forces_matches_naive():
     wft = np.zeros((n, 3))
     p = PARAMS
     kernels.compute_forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
-                           p["box_w"], xw, vw, pos, vel, omega, force, torque, rad, cmass, wh, wfn,
-                           wft, start, nl_j, nl_hist, nl_fn, nl_ft, True)
+                           p["mu_floor"], p["mu_body"], n - int(np.sum(bid >= 0)), p["box_w"], xw, vw,
+                           pos, vel, omega, force, torque, rad, cmass, wh, wfn, wft, start, nl_j, nl_hist,
+                           nl_fn, nl_ft, True)
     fscale = np.abs(f_ref).max()
     tscale = np.abs(t_ref).max()
     assert np.abs(force - f_ref).max() <= 1e-12 * fscale

@@ -1,6 +1,6 @@
 """Every preset keeps what the study fixes and changes only what its ``trades`` say.
 
-Contract (SPEC sections 3 and 8): softer presets keep the contact law's form and every
+Contract (docs/physics.md sections 3 and 8): softer presets keep the contact law's form and every
 dimensionless ratio: k_t/k_n = 2/7, gamma_t/gamma_n = 0.1, mu = 0.3 for grains and walls,
 the restitution coefficient of every pair (the study's gamma_n = 12 1/s at 1.2e7 N/m,
 rescaled with sqrt(k_n)), dt = t_c/50 with the study's t_c at the smallest m_eff (``fast-dt25``

@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 
 import dem
+from shake_cli import main as cli_main
 from shake_env import Design, Result, RewardConfig, evaluate
-from shake_env.cli import main as cli_main
 
 TINY = dem.get_preset("tiny")
 BRITTLE = TINY.replace(name="brittle", **{"solver.max_overlap_ratio": 1e-4})  # trips at once

@@ -71,7 +71,7 @@ def test_building_mass_is_the_literal_reading(tiny_cache, short):
         cache_dir=tiny_cache,
     ).metrics
     area = Design.ring().build().area
-    # SPEC section 4 literally: V_i = area x 1 mm, M = rho_m V_i
+    # docs/physics.md section 4 literally: V_i = area x 1 mm, M = rho_m V_i
     assert lit["mass_kg"] == pytest.approx(lit["bed_effective_density"] * area * 1e-3, rel=1e-12)
     # the other reading: the bed's mass per unit area, rho_m x d_mean (d_mean = 2.5 mm here)
     assert areal["mass_kg"] == pytest.approx(
@@ -137,13 +137,13 @@ def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
     import gymnasium as gym
 
     import shake_env
-    from agents.bench import BenchConfig
     from agents.config import StudyConfig
     from agents.sb3_train import TrainConfig
-    from shake_env.cli import build_parser
+    from shake_cli import build_parser
     from shake_env.design import PRESET_ASPECT_RATIO
     from shake_env.env import FoundationDesignEnv
     from shake_env.evaluate import run_evaluation
+    from studies.bench import BenchConfig
 
     default = shake_env.DEFAULT_PRESET
     assert default in shake_env.PRESETS

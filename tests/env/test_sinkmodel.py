@@ -1,4 +1,4 @@
-"""The reduced sinking model (SPEC section 7): fits recover known parameters, clear errors, the ODE."""
+"""Reduced sinking model (docs/physics.md section 7): fits recover known parameters, clear errors, the ODE."""
 
 import math
 
@@ -22,7 +22,7 @@ def test_fit_recovers_parameters_from_noisy_curves(p):
     assert f.h_eq_lo <= h_eq <= f.h_eq_hi and f.b_lo <= b <= f.b_hi
     assert f.a == pytest.approx(b / h_eq ** (p + 1), rel=0.12) and f.a_lo < f.a < f.a_hi
     assert f.rmse == pytest.approx(0.3, rel=0.15) and f.r2 > 0.95 and f.n == len(T)
-    # the a, b form of SPEC section 7
+    # the a, b form of docs/physics.md section 7
     a = f.b / f.h_eq ** (p + 1)
     closed = (f.b / a) * (1 - np.exp(-a * T)) if p == 0 else np.sqrt(f.b / a) * np.tanh(np.sqrt(a * f.b) * T)
     np.testing.assert_allclose(f(T), closed, rtol=1e-9, atol=1e-12)

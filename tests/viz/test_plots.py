@@ -9,8 +9,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
-from shake_env import plots
-from shake_env.cli import main as cli_main
+from shake_cli import main as cli_main
+from shake_env import plots, series
 
 PNG = b"\x89PNG\r\n\x1a\n"
 
@@ -36,7 +36,7 @@ def synthetic_rows():
 def result_dir(tmp_path):
     rows, results = synthetic_rows()
     for r in results:
-        plots.save_series(r, tmp_path / "series")
+        series.save_series(r, tmp_path / "series")
     pd.DataFrame(rows).to_csv(tmp_path / "results.csv", index=False)
     return tmp_path
 
@@ -44,14 +44,14 @@ def result_dir(tmp_path):
 def test_series_id_stable_through_csv(result_dir):
     rows, _ = synthetic_rows()
     df = plots.load_results(result_dir / "results.csv")
-    assert [plots.series_id(r) for _, r in df.iterrows()] == [plots.series_id(r) for r in rows]
-    assert len({plots.series_id(r) for r in rows}) == len(rows)
+    assert [series.series_id(r) for _, r in df.iterrows()] == [series.series_id(r) for r in rows]
+    assert len({series.series_id(r) for r in rows}) == len(rows)
 
 
 def test_save_and_load_series_roundtrip(tmp_path):
     _, results = synthetic_rows()
-    path = plots.save_series(results[0], tmp_path)
-    s = plots.load_series(path)
+    path = series.save_series(results[0], tmp_path)
+    s = series.load_series(path)
     np.testing.assert_array_equal(s["h_mm"], results[0].h_mm)
     np.testing.assert_array_equal(s["t"], results[0].t)
 
@@ -111,7 +111,7 @@ def test_state_recorder_snapshots_figure(placed, tmp_path):
     assert both.frame_rate == 20.0
     sim = drive(preset, snap, both)
     both.finish(result)
-    sid = plots.series_id(rows[0])
+    sid = series.series_id(rows[0])
     a, b = tmp_path / "snapshots" / f"{sid}_initial.npz", tmp_path / "snapshots" / f"{sid}_final.npz"
     assert a.exists() and b.exists()
     with np.load(b) as f:

@@ -1,0 +1,65 @@
+"""``shake-env screen``: the sensitivity screen of what docs/physics.md leaves open (:mod:`studies.screen`).
+
+``shake-env screen run`` runs or resumes the Morris design (each finished evaluation is stored
+at once; Ctrl-C loses only the one in flight); ``shake-env screen report`` writes
+``report.md`` and the mu*-sigma figures from whatever has finished.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+from ._common import parse_seeds
+
+
+def _positive(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
+    if v < 1:
+        raise argparse.ArgumentTypeError(f"{v} is outside the allowed range [1, inf)")
+    return v
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Create the ``screen`` sub-command."""
+    p = subparsers.add_parser(
+        "screen",
+        help="sensitivity screen (Morris): which inputs make the No-ring rectify while the Ring ratchets",
+        description="Varies grain, body, wall and floor friction, restitution, k_t/k_n, the ramp, the bed's "
+        "preparation and packing and the drop height over plausible ranges (Morris elementary effects, "
+        "SALib) for the No-ring and the Ring on shared beds, 2 s at Gamma = 1 on the default preset's "
+        "contacts. See studies.screen.")
+    sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
+    r = sub.add_parser("run", help="run or resume the screen")
+    r.add_argument("--out", type=Path, default=Path("results/screen"), help="screen folder")
+    r.add_argument("--trajectories", type=_positive, default=10,
+                   help="Morris trajectories of the design (fixes the points; default 10)")
+    r.add_argument("--max-trajectories", type=_positive, default=None,
+                   help="run only the first N trajectories now (default all)")
+    r.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-3"), help="bed seeds (default 0-3)")
+    r.add_argument("--workers", type=int, default=1, help="parallel evaluations (spawn; 0 = in-process)")
+    r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
+    r.add_argument("--no-progress", action="store_true", help="no progress bar")
+    r.set_defaults(func=run)
+    rep = sub.add_parser("report", help="write report.md and figures from what has finished")
+    rep.add_argument("--out", type=Path, default=Path("results/screen"), help="screen folder")
+    rep.set_defaults(func=run)
+    return p
+
+
+def run(args: argparse.Namespace) -> int:
+    """Run the chosen action."""
+    from studies import screen
+
+    if args.action == "report":
+        print(f"wrote {screen.report(args.out)}")
+        return 0
+    counts = screen.run_screen(args.out, trajectories=args.trajectories, seeds=args.seeds,
+                               workers=args.workers, cache_dir=args.cache_dir,
+                               progress=not args.no_progress, max_trajectories=args.max_trajectories)
+    print(f"{counts['planned']} evaluations planned, {counts['skipped']} already stored, "
+          f"{counts['ok']} ran now, {counts['failed']} failed; results in {args.out / 'results.csv'}")
+    return 0

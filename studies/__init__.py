@@ -1,0 +1,12 @@
+"""studies: the studies of the engine and of the paper, built on :mod:`agents` and ``shake_env``.
+
+- :mod:`studies.ladder`, :mod:`studies.ladder_report`: the fidelity ladder and its report
+  (``shake-env fidelity``);
+- :mod:`studies.peer`: one evaluation in dem and in LAMMPS (``shake-env fidelity peer``);
+- :mod:`studies.campaign`: the study's simulation set (Gamma x reference bodies x seeds), and
+  :mod:`studies.study_report`, its report (``python -m studies.study_report``);
+- :mod:`studies.bench`: the method comparison on held-out beds (``python -m studies.bench``).
+
+Layers, lowest first: ``dem`` < ``shake_env`` < ``agents`` < ``studies`` < ``shake_cli``; a module
+imports its own package or lower ones (``tests/test_layers.py`` holds it).
+"""

@@ -1,0 +1,363 @@
+"""The fidelity ladder: nested time rungs, resume, statistics on known answers, report, CLI errors."""
+
+import json
+
+import numpy as np
+import pytest
+from scipy import stats
+
+import dem
+from agents.stats import interval
+from agents.store import ResultsStore
+from shake_cli import main as cli_main
+from shake_env import Design, Scenario, evaluate
+from shake_env.bed_cache import bed_digest, bed_history
+from shake_env.design import default_aspect_ratio_range
+from studies import ladder
+from studies import ladder_report as lr
+
+TINY = dem.get_preset("tiny")
+
+
+def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path):
+    table = {
+        "long": ladder.Run("long", "time", TINY, 0.2, read_at=(0.1, 0.2)),
+        "short": ladder.Run("short", "time", TINY, 0.1),
+    }
+    designs = {"no-ring": Design.no_ring(), "ring": Design.ring()}
+    out = tmp_path / "lad"
+    kw = dict(
+        gammas=(1.0,),
+        seeds=[0],
+        out=out,
+        workers=0,
+        cache_dir=bed_cache,
+        progress=False,
+        designs=designs,
+        run_table=table,
+    )
+    c = ladder.run_ladder(["long", "short"], **kw)
+    assert c == {"planned": 4, "skipped": 0, "ok": 4, "failed": 0}
+    assert ladder.run_ladder(["long", "short"], **kw)["skipped"] == 4  # resumed: nothing re-run
+    rows, series = lr.load(out)
+    t = lr.rung_table(rows, series)
+    for d in designs:
+        at = t[("long@0.1s", 1.0)][d][0]
+        short = evaluate(
+            designs[d],
+            Scenario(name="s", gamma=1.0, duration=0.1),
+            seed=0,
+            preset=TINY,
+            cache_dir=bed_cache,
+            topple_deg=ladder.STOP_TILT_DEG,
+        ).metrics
+        # the first 0.1 s of a 0.2 s run are bitwise the 0.1 s run
+        assert at["sink"] == short["final_sink_mm"] and at["final_tilt"] == short["final_tilt_deg"]
+        assert at["max_tilt"] == short["max_tilt_deg"]
+        assert t[("short@0.1s", 1.0)][d][0] == at
+    # every row names the grains it started from
+    digest = bed_digest(TINY, 0, bed_cache)
+    assert digest.startswith("sha256:") and {r["bed_digest"] for r in rows} == {digest}
+    man = json.loads((out / "ladder.json").read_text())
+    assert set(man["runs"]) == {"long", "short"} and man["seeds"] == [0]
+    assert man["planned"] == sorted(r["eval_id"] for r in rows)
+    paths = lr.write_report(out)
+    text = (out / "report.md").read_text()
+    assert "## What ran" in text and "long@0.2s" in text and all(p.exists() for p in paths)
+    assert any(p.suffix == ".png" for p in paths)
+    # rows stored before digests were recorded get one back where this machine's bed is theirs;
+    # a row whose bed had another density (made on other grains) is marked unverified
+    store = ResultsStore(out / "results.csv")
+    ids = sorted(store.ids())
+    with pytest.raises(KeyError, match="nope"):  # checked before any row changes
+        store.update({ids[0]: {"bed_digest": None}, "nope": {"bed_digest": None}})
+    assert store.get(ids[0])["bed_digest"] == digest
+    store.update({eid: {"bed_digest": None} for eid in ids})
+    moved = store.get(ids[0])["bed_effective_density"] * (1 + 1e-12)
+    store.update({ids[0]: {"bed_effective_density": moved}})
+    c = ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)
+    assert c == {"verified": 3, "unverified": 1, "skipped": 0}
+    back = {r["eval_id"]: r["bed_digest"] for r in ResultsStore(out / "results.csv").rows}
+    assert back[ids[0]].startswith(ladder.UNVERIFIED) and all(back[e] == digest for e in ids[1:])
+    assert ladder.backfill_bed_digests(out, bed_cache, run_table=table, progress=False)["skipped"] == 4
+
+
+def test_manifest_keeps_what_each_invocation_asked(tmp_path):
+    table = ladder.runs()
+    path = tmp_path / "ladder.json"
+    # a manifest from before 'planned' was recorded asked every run for all of it
+    path.write_text(json.dumps({"runs": {"dt-25": {}}, "gammas": [1.0], "seeds": [0, 1],
+                                "designs": {"a": "", "b": ""}}))
+    designs = ladder.design_set()
+    ladder._write_manifest(path, [table["fast-4s"]], [1.0], [5], {"ring": designs["ring"]}, 80.0)
+    man = json.loads(path.read_text())
+    old = [f"dt-25/G1/{d}/s{s}" for d in "ab" for s in (0, 1)]
+    assert man["planned"] == sorted([*old, "fast-4s/G1/ring/s5"])
+    md = lr.coverage_markdown([], man)
+    assert "| dt-25 | 1 | 0 | 0 | 4 |" in md and "| fast-4s | 1 | 0 | 0 | 1 |" in md
+
+
+def test_run_rejects_bad_read_times():
+    with pytest.raises(ValueError, match="read_at"):
+        ladder.Run("x", "time", TINY, 1.0, read_at=(2.0,))
+    with pytest.raises(ValueError, match="duration"):
+        ladder.Run("x", "time", TINY, 0.0)
+
+
+def test_ladder_runs_and_designs_are_as_documented():
+    runs = ladder.runs()
+    assert {"fast-4s", "fast-areal", "box-20", "kn-1.2e5", "fast-8s", "spec-bed", "strict", "corner"} <= set(
+        runs
+    )
+    fast = dem.get_preset("fast")
+    assert runs["fast-4s"].preset == fast and runs["fast-4s"].read_at == (1.0, 2.0, 4.0)
+    assert runs["fast-areal"].density_ratio == 2.5 and runs["fast-areal"].preset == fast
+    # one thing at a time: the stiffer rungs keep fast's bed and shaking, and re-settle its beds
+    for name, kn in (("kn-1.2e5", 1.2e5), ("strict", 4e6)):
+        p = runs[name].preset
+        assert (
+            p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
+        )
+    # the time-step rungs change only dt: t_c/25 and t_c/20 instead of t_c/50
+    for name, factor in (("dt-25", 2.0), ("dt-20", 2.5)):
+        p = runs[name].preset
+        assert p.solver.dt == pytest.approx(factor * fast.solver.dt, rel=1e-12)
+        assert p.contact == fast.contact and p.bed == fast.bed and p.shake == fast.shake
+        assert p.extra["bed_from"] == fast and runs[name].duration == 1.0
+    # the rungs stored before the preparation axis ran on beds whose history was wiped; the
+    # preparation axis holds the contacts and step and changes only how the beds were prepared
+    for name in ("kn-1.2e5", "strict", "dt-25", "dt-20", "fast-wiped"):
+        assert runs[name].preset.extra["bed_history"] == "wiped"
+    for name in ("dt-25-kept", "kn-1.2e5-kept"):
+        assert bed_history(runs[name].preset) == "kept"
+    assert runs["fast-wiped"].preset.contact == fast.contact
+    wiped = runs["fast-wiped"].preset
+    assert wiped.solver == fast.solver and wiped.extra["bed_from"] == fast
+    dep = runs["dt-25-dep"].preset
+    assert "bed_from" not in dep.extra and dep.solver == runs["dt-25"].preset.solver
+    assert "bed_from" not in fast.extra  # building the ladder leaves the fast preset alone
+    assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
+    assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset
+    assert runs["spec-bed-areal"].density_ratio == 2.5
+    from shake_cli.fidelity import DEFAULT_RUNS
+
+    assert set(DEFAULT_RUNS.split(",")) == set(runs)  # the default queue is the whole ladder
+    assert runs["spec-bed"].preset.contact == fast.contact
+    assert runs["corner"].duration == 8.0 and runs["corner"].preset.bed.box_width == 0.30
+    d = ladder.design_set()
+    assert len(d) == 8 and set(Design.REFERENCE_NAMES) <= set(d)
+    params = np.array([x.to_action() for k, x in d.items() if k.startswith("lhs")])
+    # Latin hypercube: the four parametric designs fall in four different quarters of every axis
+    for col in params[:, :4].T:
+        assert len(set(np.floor((col + 1) * 2).clip(0, 3))) == 4
+
+
+def _table(losses: dict[str, list[float]], rung: str):
+    return {(rung, 1.0): {d: {s: {"loss": v} for s, v in enumerate(vals)} for d, vals in losses.items()}}
+
+
+def test_compare_known_orders():
+    rng = np.random.default_rng(0)
+    means = {"a": 1.0, "b": 2.0, "c": 3.0, "d": 4.0}
+    rich = {d: list(m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    same = {d: list(m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    rev = {d: list(5.0 - m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
+    table = {**_table(rich, "rich"), **_table(same, "same"), **_table(rev, "rev")}
+    c = lr.compare(table, "rich", "same", 1.0)
+    assert c["tau"] == pytest.approx(1.0) and c["n_significant"] == 6 and c["n_hold"] == 6
+    assert c["tau_lo"] <= 1.0 <= c["tau_hi"] + 1e-12
+    r = lr.compare(table, "rich", "rev", 1.0)
+    assert r["tau"] == pytest.approx(-1.0) and r["n_hold"] == 0 and r["n_significant"] == 6
+    # too few shared beds or designs: no comparison
+    assert lr.compare(_table({k: v[:2] for k, v in rich.items()}, "x") | table, "x", "rich", 1.0) is None
+    assert lr.compare(table, "rich", "missing", 1.0) is None
+
+
+def _full_table(values, rung):
+    """``{(rung, 1): {design: {seed: {metric: v}}}}`` with the same value for every metric."""
+    return {(rung, 1.0): {d: {s: dict.fromkeys(lr.METRICS, v) for s, v in enumerate(vals)}
+                          for d, vals in values.items()}}
+
+
+def test_paired_differences_see_a_shift_and_not_noise():
+    rng = np.random.default_rng(1)
+    spread = np.array([-1.5, 0.3, -0.9, 1.5, -0.3, 0.9])  # bed-to-bed, sd 1.12
+    rich = {d: list(m + spread) for d, m in {"a": 1.0, "b": 5.0, "c": 9.0}.items()}
+    shifted = {d: [v + 1.0 + 0.01 * rng.standard_normal() for v in vals] for d, vals in rich.items()}
+    table = {**_full_table(rich, "rich"), **_full_table(rich, "same"), **_full_table(shifted, "up")}
+    up = lr.paired_differences(table, "rich", "up", 1.0)
+    assert up["n_tests"] == 12 and up["n_significant"] == 12  # 3 designs x 4 metrics, all +1
+    m, lo, hi, n = up["pooled"]["loss"]
+    assert n == 18 and m == pytest.approx(1.0, abs=0.01) and lo > 0.9 and hi < 1.1
+    # a shift of 1 against a bed-to-bed spread of 1.1: the paired test sees it, the two means'
+    # intervals (half-width 1.18 on 6 beds) still overlap
+    assert up["n_overlap"] == 12
+    same = lr.paired_differences(table, "rich", "same", 1.0)
+    assert same["n_significant"] == 0 and same["pooled"]["sink"][0] == 0.0
+    few = _full_table({d: v[:2] for d, v in rich.items()}, "few")
+    assert lr.paired_differences({**table, **few}, "rich", "few", 1.0) is None
+    assert lr.paired_differences(table, "rich", "missing", 1.0) is None
+
+
+def test_rungs_in_other_boxes_are_compared_unpaired():
+    runs = ladder.runs()
+    # fast's family (the stiffer and time-step runs re-settle fast's beds) against the other boxes
+    assert ladder.shares_beds("strict@1s", "fast-4s@1s") and ladder.shares_beds("dt-25@1s", "fast-8s@8s")
+    assert ladder.shares_beds("corner@8s", "spec-bed@1s")
+    assert ladder.shares_beds("spec-bed-areal@1s", "spec-bed@1s")
+    assert not ladder.shares_beds("spec-bed@1s", "fast-4s@1s")
+    assert not ladder.shares_beds("box-20@1s", "spec-bed@1s")
+    assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
+    fast_family = ladder.bed_family(runs["fast-4s"])
+    for name, r in runs.items():  # same family = the same bed geometry
+        assert (ladder.bed_family(r) == fast_family) == (r.preset.bed == dem.get_preset("fast").bed), name
+    # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
+    rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
+    cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
+    table = {**_full_table(rich, "rich"), **_full_table(cheap, "cheap")}
+    un = lr.paired_differences(table, "rich", "cheap", 1.0, paired=False)
+    pa = lr.paired_differences(table, "rich", "cheap", 1.0)
+    assert not un["paired"] and pa["paired"]
+    rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
+    assert rec["diff"][0] == pytest.approx(np.mean(cheap["a"]) - np.mean(rich["a"]))
+    assert rec["diff"][1:] == pytest.approx((ref.low, ref.high))
+    assert (rec["beds_cheap"], rec["beds_rich"]) == (5, 4)
+    prec = next(r for r in pa["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    assert prec["beds"] == 4  # paired: only the 4 beds both ran
+    # pooled over designs, unpaired: the mean of the per-design differences, Welch-Satterthwaite
+    m, lo, hi, n = un["pooled"]["loss"]
+    diffs = [np.mean(cheap[d]) - np.mean(rich[d]) for d in "ab"]
+    terms = [(np.var(x, ddof=1) / len(x), len(x) - 1) for d in "ab" for x in (cheap[d], rich[d])]
+    se = np.sqrt(sum(v for v, _ in terms)) / 2
+    df = sum(v for v, _ in terms) ** 2 / sum(v**2 / k for v, k in terms)
+    assert n == 18 and m == pytest.approx(np.mean(diffs))
+    assert (lo, hi) == pytest.approx((m - stats.t.ppf(0.975, df) * se, m + stats.t.ppf(0.975, df) * se))
+    # what the report says of it
+    md = lr.paired_markdown([un, pa])
+    assert "independent (Welch)" in md and "| shared |" in md
+
+
+def test_rows_on_other_grains_are_compared_unpaired():
+    # the same seeds, but one rung's bed 2 was deposited elsewhere (another digest)
+    rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0], "c": [9.0, 8.0, 9.5, 7.0]}
+    cheap = {"a": [2.0, 2.5, 4.5, 3.0], "b": [6.0, 7.5, 6.5, 5.5], "c": [9.0, 9.5, 8.5, 8.0]}
+    table = {**_full_table(rich, "rich"), **_full_table(cheap, "cheap")}
+    for rung in ("rich", "cheap"):
+        for by_seed in table[(rung, 1.0)].values():
+            for s, v in by_seed.items():
+                v["bed"] = f"sha256:{s}"
+    assert lr.paired_differences(table, "rich", "cheap", 1.0)["paired"]
+    assert lr.compare(table, "rich", "cheap", 1.0)["paired"]
+    for by_seed in table[("cheap", 1.0)].values():
+        by_seed[2]["bed"] = "sha256:elsewhere"
+    assert lr.other_beds(table[("rich", 1.0)], table[("cheap", 1.0)]) == 3  # bed 2 of each design
+    assert not lr.compare(table, "rich", "cheap", 1.0)["paired"]
+    un = lr.paired_differences(table, "rich", "cheap", 1.0)
+    assert not un["paired"] and un["other_beds"] == 3
+    rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
+    ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
+    assert rec["diff"][1:] == pytest.approx((ref.low, ref.high))
+    assert "other grains at the same seed in 3 runs (Welch)" in lr.paired_markdown([un])
+    # within a rung: the two designs' rows of a seed on other grains -> Welch, not paired
+    ring = {"ring": [3.0, 5.0, 4.0, 9.0], "no-ring": [1.0, 2.0, 2.5, 2.0]}
+    t2 = _full_table(ring, "r1")
+    t2[("r1", 1.0)]["ring"][3]["bed"] = "sha256:elsewhere"
+    (rec,) = lr.contrast(t2)
+    ref = stats.ttest_ind(ring["ring"], ring["no-ring"], equal_var=False).confidence_interval()
+    assert not rec["paired"] and rec["loss"][1:] == pytest.approx((ref.low, ref.high))
+    assert "4 (other grains: Welch)" in lr.contrast_markdown([rec])
+
+
+def test_contrast_is_the_paired_difference_on_every_rung():
+    ring = [3.0, 5.0, 4.0, 9.0]
+    flat = [1.0, 2.0, 2.5, 2.0]
+    table = {**_full_table({"ring": ring, "no-ring": flat}, "r1"), **_full_table({"ring": ring[:1],
+                                                                                   "no-ring": flat}, "r2")}
+    (rec,) = lr.contrast(table)  # r2 has one shared bed: left out
+    d = np.subtract(ring, flat)
+    ref = stats.t.interval(0.95, 3, loc=d.mean(), scale=stats.sem(d))
+    assert rec["rung"] == "r1" and rec["beds"] == 4
+    assert rec["max_tilt"][0] == pytest.approx(d.mean()) and rec["max_tilt"][1:] == pytest.approx(ref)
+
+
+def test_interval_is_the_student_t_interval():
+    x = [1.0, 2.0, 4.0, 7.0]
+    m, lo, hi = interval(x)
+    ref = stats.t.interval(0.95, len(x) - 1, loc=np.mean(x), scale=stats.sem(x))
+    assert m == pytest.approx(3.5) and (lo, hi) == pytest.approx(ref)
+    assert np.isnan(interval([1.0])[1])
+
+
+def test_rung_values_and_toppling_analysis(tmp_path):
+    t = np.linspace(0, 2, 101)
+    back = 30.0 * np.sin(np.pi * t / 2)  # up to 30 deg at t = 1, back to 0
+    fell = np.minimum(90.0 * t, 80.0)
+    row = {"eval_id": "r/G1/x/s0", "toppled": 0.0, "status": "ok", "duration": 2.0}
+    v = lr.rung_values(row, {"t": t, "h_mm": t, "theta_deg": back}, 1.0)
+    assert v["max_tilt"] == pytest.approx(30.0) and v["sink"] == pytest.approx(1.0)
+    assert v["loss"] == pytest.approx(30 / 10 + 1 / 10)
+    k = np.searchsorted(t, 80 / 90) + 1
+    top = {
+        "eval_id": "r/G1/y/s0",
+        "toppled": 1.0,
+        "topple_time_s": float(t[k - 1]),
+        "status": "ok",
+        "duration": 2.0,
+        "max_tilt_deg": 80.0,
+        "stop_tilt_deg": 80.0,
+    }
+    v = lr.rung_values(top, {"t": t[:k], "h_mm": t[:k], "theta_deg": fell[:k]}, 2.0)
+    assert v["toppled"] == 1.0 and v["abs_final_tilt"] == 90.0 and v["max_tilt"] == 90.0
+    (tmp_path / "series").mkdir()
+    rows = [row, top, {**top, "eval_id": "r/G1/z/s0", "max_tilt_deg": 40.0}]  # the last: stopped by a wall
+    np.savez(tmp_path / "series" / "r__G1__x__s0.npz", t=t, h_mm=t, theta_deg=back)
+    np.savez(tmp_path / "series" / "r__G1__y__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k])
+    np.savez(tmp_path / "series" / "r__G1__z__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k] / 2)
+    a = {r["angle"]: r for r in lr.toppling_analysis(rows, tmp_path / "series")}
+    assert a[30]["passed"] == 2 and a[30]["came_back"] == 1  # the wall-stopped run is left out
+    assert a[35]["passed"] == 1 and a[35]["came_back"] == 0
+    assert lr.toppling_angle(list(a.values()), min_passed=1) == 35.0
+    assert lr.toppling_angle(list(a.values()), min_passed=2) is None
+
+
+def test_cli_errors(tmp_path, capsys):
+    assert cli_main(["fidelity", "run", "--runs", "nope", "--out", str(tmp_path)]) == 2
+    assert "unknown runs" in capsys.readouterr().err
+    bad_design = ["fidelity", "run", "--runs", "dt-25", "--designs", "ring,nope", "--out", str(tmp_path)]
+    assert cli_main(bad_design) == 2
+    assert "unknown designs ['nope']" in capsys.readouterr().err
+    assert cli_main(["fidelity", "report", "--out", str(tmp_path / "empty")]) == 1
+    assert cli_main(["fidelity", "digest", "--out", str(tmp_path / "empty")]) == 1
+    assert "no results in" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        cli_main(["fidelity", "run", "--gammas", "0,1"])
+    assert cli_main(["fidelity", "run", "--list"]) == 0
+    assert "fast-4s" in capsys.readouterr().out
+
+
+@pytest.mark.parametrize("preset_name,rung_name", [("fast-kn1.2e5", "kn-1.2e5-kept"),
+                                                   ("fast-dt25", "dt-25-kept")])
+def test_the_presets_are_the_ladders_kept_history_rungs(preset_name, rung_name):
+    """``fast-kn1.2e5`` and the default ``fast-dt25`` are the ladder's kept-history rungs: same
+    contact law, step, bed and shaking, and the same re-settled beds (equal cache keys)."""
+    import dataclasses
+
+    from shake_env.bed_cache import bed_base, bed_key
+
+    preset, rung = dem.get_preset(preset_name), ladder.runs()[rung_name].preset
+    differ = {f.name for f in dataclasses.fields(preset) if getattr(preset, f.name) != getattr(rung, f.name)}
+    assert differ <= {"name", "description", "trades", "extra"}
+    assert bed_key(preset.replace(name=rung.name)) == bed_key(rung)
+    assert bed_base(preset) is dem.get_preset("fast")
+    assert default_aspect_ratio_range(preset_name) == default_aspect_ratio_range("fast")
+
+
+def test_the_check_preset_physics_is_the_stiffness_rung_on_wiped_beds():
+    from shake_env.bed_cache import bed_key
+
+    preset, rung = dem.get_preset("fast-kn1.2e5"), ladder.runs()["kn-1.2e5"].preset
+    assert preset.contact == rung.contact and preset.solver == rung.solver and preset.bed == rung.bed
+    assert bed_key(preset.replace(name=rung.name)) != bed_key(rung)  # other preparation, other beds
+    assert preset.contact.kn == 10 * dem.get_preset("fast").contact.kn
+    assert default_aspect_ratio_range("fast-kn1.2e5") == default_aspect_ratio_range("fast")
