@@ -16,10 +16,10 @@ import numpy as np
 
 from .bodies import row_sim_key, sim_key
 from .config import StudyConfig, package_version
-from .pool import EvalPool
+from .pool import EvalPool, WorkerLost
 from .scoring import Candidate, Score
 from .store import ResultsStore
-from .worker import evaluate_task
+from .worker import evaluate_task, lost_row
 
 
 # --------------------------------------------------------------------------------------------
@@ -185,7 +185,10 @@ class Evaluator:
                 self._collect(f)
 
     def _collect(self, fut) -> None:
-        row = fut.result()
+        try:
+            row = fut.result()
+        except WorkerLost as exc:  # its worker died twice (the pool retried once): a failed row
+            row = lost_row(fut.args[0], exc)
         self._store_row(row)
         key = self._fut_keys.pop(id(fut))
         del self._running[key]

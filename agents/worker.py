@@ -10,6 +10,8 @@ from typing import Any
 
 import numpy as np
 
+from .pool import WorkerLost
+
 
 def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
     out: dict[str, Any] = {}
@@ -33,12 +35,32 @@ def design_fields(design: Any) -> dict[str, Any]:
 
 
 def failure_label(exc: Exception) -> str:
-    """The results file's ``failure`` label: ``unstable-<reason>`` or the exception's type name."""
+    """The results file's ``failure`` label: ``unstable-<reason>``, ``worker-lost`` or the type name."""
+    if isinstance(exc, WorkerLost):
+        return exc.label
     import shake_env
 
     if isinstance(exc, shake_env.SimulationUnstable):
         return f"unstable-{exc.reason}"
     return type(exc).__name__
+
+
+def _finish_row(row: dict[str, Any], task: dict[str, Any]) -> dict[str, Any]:
+    """Add the task's scenario, seed, preset and bookkeeping keys (``task`` without the design)."""
+    for key in ("scenario", "seed", "preset"):
+        row.setdefault(key, task[key])
+    row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})
+    return row
+
+
+def lost_row(task: dict[str, Any], exc: WorkerLost) -> dict[str, Any]:
+    """The failed results row of an :func:`evaluate_task` task whose worker died twice (driver side)."""
+    task = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir", "recorder")}
+    row = design_fields(task.pop("design"))
+    row.update(exc.row_fields(), reward=None)
+    row = _finish_row(row, task)
+    row.update(eval_wall_s=None, host=None, pid=exc.pid)
+    return row
 
 
 def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
@@ -54,7 +76,9 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
         ``Result.to_dict()`` plus ``reward``, ``status``, ``eval_wall_s``, ``host``, ``pid``;
         a simulation the engine refuses (``shake_env.DemError``: unstable, settling timeout; or a
         ``ValueError`` for an invalid design) gives ``status="failed"`` and the error text;
-        any other exception (a bug, a broken install) propagates and stops the study.
+        any other exception (a bug, a broken install) propagates and stops the study. A worker
+        that dies under it is the pool's business (:class:`~agents.pool.EvalPool`: one retry, then
+        :func:`lost_row` in the driver).
     """
     t0 = time.perf_counter()
     import shake_env
@@ -81,9 +105,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
         row = design_fields(design)
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
                    failure=failure_label(exc))
-    for key in ("scenario", "seed", "preset"):
-        row.setdefault(key, task[key])
-    row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})
+    row = _finish_row(row, task)
     row["eval_wall_s"] = time.perf_counter() - t0
     row["host"] = socket.gethostname()
     row["pid"] = os.getpid()

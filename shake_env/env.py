@@ -92,7 +92,10 @@ class FoundationDesignEnv(gym.Env):
     preset's narrow (12 cm), shallow (~5 cm) and 1000x softer bed: which design starts to tilt
     and sink least, not the tilt it ends with after the study's 40 periods. The fidelity ladder
     (docs/fidelity.md) measures which of the study's orderings of designs that keeps and which it
-    does not; check a claim about the Ring's tilt on ``preset="fast-kn1.2e5"``.
+    does not. The bed is an input: ``fast-dt25`` re-settles ``fast``'s beds with their contact
+    history kept (docs/physics.md section 2); ``info`` carries the per-oscillation
+    rectification measure (``rectified_fraction``, ``ratchet_deg_per_period``: is the rotation
+    of each period turned back, or does it ratchet), which the reward does not use.
 
     ## Starting State
 
@@ -140,6 +143,9 @@ class FoundationDesignEnv(gym.Env):
       ``info["unstable_reason"]`` ("overlap", "nan", "body-wall" or "SettlingTimeout"), so
       RL training survives designs the preset cannot simulate (e.g. tall bodies toppling
       into the walls of the narrow ``fast`` box). Normal steps have ``info["unstable"] = False``.
+    - ``checkpoint``, ``checkpoint_every``: a checkpoint file for each step's evaluation and the
+      wall-clock seconds between writes (:func:`shake_env.evaluate`): a step stopped by a signal
+      resumes in the next step with the same scenario, bed and action.
     - ``render_mode``: None, "rgb_array" (grains with true radii and the body after the
       last step) or "rerun" (each step recorded by :class:`shake_env.viz.RerunRecorder`
       to ``rerun_target``, recording id from the episode seed).
@@ -164,7 +170,8 @@ class FoundationDesignEnv(gym.Env):
                  cache_dir: str | None = None, render_mode: str | None = None,
                  rerun_target: str | None = None, progress: bool = False,
                  on_unstable: str = "raise", unstable_reward: float = -10.0,
-                 topple_deg: float | None = TOPPLE_DEG):
+                 topple_deg: float | None = TOPPLE_DEG, checkpoint: str | None = None,
+                 checkpoint_every: float | None = None):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
@@ -206,6 +213,7 @@ class FoundationDesignEnv(gym.Env):
         if topple_deg is not None:
             check_number("topple_deg", topple_deg, 0.0, 90.0, lo_open=True)
         self.topple_deg = topple_deg
+        self.checkpoint, self.checkpoint_every = checkpoint, checkpoint_every
         self.observation_space = observation_space()
         self.action_space = action_space(self.mapping)
         self._scenario: Scenario | None = None
@@ -257,7 +265,8 @@ class FoundationDesignEnv(gym.Env):
             result, sim = run_evaluation(design, self._scenario, self._bed_seed, self.preset,
                                          cache_dir=self.cache_dir, recorder=recorder,
                                          sample_rate=self.sample_rate, progress=self.progress,
-                                         reward=self.reward_config, topple_deg=self.topple_deg)
+                                         reward=self.reward_config, topple_deg=self.topple_deg,
+                                         checkpoint=self.checkpoint, checkpoint_every=self.checkpoint_every)
         except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
             if self.on_unstable == "raise":
                 raise

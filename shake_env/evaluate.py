@@ -29,7 +29,9 @@ default before the fidelity ladder) is ``density_ratio = d_mean / p`` (~2.5):
 
 from __future__ import annotations
 
+import contextlib
 import math
+import os
 import time
 from dataclasses import dataclass, field
 from typing import Any, Protocol
@@ -40,6 +42,7 @@ import dem
 from dem import observe as ob
 
 from . import bed_cache, rectification
+from . import checkpoint as ckpt
 from .design import Design
 from .params_check import check_number
 from .reward import RewardConfig
@@ -184,14 +187,16 @@ def touches_side_wall(sim: dem.Simulation, b: int = 0) -> bool:
 
 
 def _rotation_sampler(sim: dem.Simulation, frequency: float, duration: float, shake_step: int,
-                      at: list) -> dict[str, list[float]]:
+                      at: list, out: dict[str, list[float]] | None = None) -> dict[str, list[float]]:
     """Append to ``at`` a sampler of the body's rotation, ROTATION_SAMPLES_PER_PERIOD per period.
 
     Returns the dict of lists it fills (the sample at the start of shaking included). Sampling
-    reads the state only: the trajectory is the same with or without it.
+    reads the state only: the trajectory is the same with or without it. Resuming a checkpoint
+    (``out``: the series so far), it goes on from the step reached.
     """
-    out: dict[str, list[float]] = {"t": [], "theta_deg": [], "omega_deg_s": [], "torque_Nm": [],
-                                   "wall_x_mm": []}
+    resumed = out is not None
+    if out is None:
+        out = {"t": [], "theta_deg": [], "omega_deg_s": [], "torque_Nm": [], "wall_x_mm": []}
 
     def take(_=None):
         out["t"].append((sim.step - shake_step) * sim.dt)
@@ -200,10 +205,12 @@ def _rotation_sampler(sim: dem.Simulation, frequency: float, duration: float, sh
         out["torque_Nm"].append(float(sim.btorque[0]))
         out["wall_x_mm"].append(sim.wall_state()[0] * 1e3)
 
-    take()
+    if not resumed:
+        take()
     rate = ROTATION_SAMPLES_PER_PERIOD * frequency
     n = math.floor(duration * rate + 1e-9)
-    at.append(([round(k / (rate * sim.dt)) for k in range(1, n + 1)], take))
+    done = sim.step - shake_step  # steps are counted from this advance's start
+    at.append(([round(k / (rate * sim.dt)) - done for k in range(1, n + 1)], take))
     return out
 
 
@@ -238,7 +245,8 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
              recorder: Recorder | None = None,
              sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
              scenario_rng: np.random.Generator | None = None,
-             topple_deg: float | None = TOPPLE_DEG) -> Result:
+             topple_deg: float | None = TOPPLE_DEG, checkpoint: str | os.PathLike | None = None,
+             checkpoint_every: float | None = None) -> Result:
     """Evaluate one foundation design under one shaking on one settled bed.
 
     Args:
@@ -264,12 +272,28 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             the reward scores its tilt as 90 degrees (``topple_time_s`` is only present for a
             toppled building). The trajectory up to the stop is bitwise
             the one without a stop.
+        checkpoint: a checkpoint file (see :mod:`shake_env.checkpoint`), or None. While it
+            shakes, the evaluation writes there, atomically, every ``checkpoint_every``
+            seconds of wall-clock time and when a SIGTERM or SIGINT comes (then it exits,
+            ``SystemExit(143)`` or ``KeyboardInterrupt``), the engine's state, the series
+            sampled so far and the evaluation's inputs. If the file exists, the call resumes
+            from it instead of loading the bed and releasing the body, and gives the Result
+            of an uninterrupted run bit for bit (``wall_time_s`` apart, which counts the
+            time before the checkpoint too). A checkpoint of other inputs or of another
+            engine (``dem.ENGINE_HASH``) is refused (``ValueError``); a damaged one is
+            reported (``RuntimeWarning``) and the run starts over. The file is deleted when
+            the evaluation ends (a Result or an engine error). A recorder sees only the
+            resumed part. The release is not checkpointed: a run stopped during it starts over.
+        checkpoint_every: wall-clock seconds between checkpoints (None: 600; 0: at every
+            sample), looked at on the sample steps and every 20000 steps.
 
     Returns:
         The :class:`Result`.
 
     Raises:
-        ValueError: invalid design, scenario, seed, preset or a design too wide for the box.
+        ValueError: invalid design, scenario, seed, preset or a design too wide for the box;
+            a checkpoint written by other inputs or another engine
+            (:class:`shake_env.checkpoint.CheckpointMismatch`).
         dem.SimulationUnstable, dem.SettlingTimeout: the run failed; the message names the
             design, scenario, seed and preset. ``reason == "body-wall"``: the building
             tilted into a side wall (tall designs on the narrow ``fast`` box) and the impact
@@ -277,14 +301,16 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
     """
     return run_evaluation(design, scenario, seed, preset, cache_dir=cache_dir, recorder=recorder,
                           sample_rate=sample_rate, progress=progress, reward=reward,
-                          scenario_rng=scenario_rng, topple_deg=topple_deg)[0]
+                          scenario_rng=scenario_rng, topple_deg=topple_deg, checkpoint=checkpoint,
+                          checkpoint_every=checkpoint_every)[0]
 
 
 def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
                    preset: str | dem.Preset = DEFAULT_PRESET, *, cache_dir=None,
                    recorder: Recorder | None = None,
                    sample_rate: float = 50.0, progress: bool = False, reward: RewardConfig | None = None,
-                   scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG
+                   scenario_rng: np.random.Generator | None = None, topple_deg: float | None = TOPPLE_DEG,
+                   checkpoint: str | os.PathLike | None = None, checkpoint_every: float | None = None
                    ) -> tuple[Result, dem.Simulation]:
     """:func:`evaluate`, also returning the final simulation (for rendering)."""
     wall0 = time.perf_counter()
@@ -309,28 +335,45 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     motion = sc.wall_motion(p)
     duration = sc.shake_duration(p)
     where = f"{design.describe()}, scenario {sc.name!r}, seed {seed}, preset {p.name!r}"
+    inputs, saved = {}, None
+    if checkpoint is not None:  # resume from it if it is there (refused if it is another evaluation's)
+        ckpt.every_seconds(checkpoint_every)
+        inputs = ckpt.inputs(design, sc, seed, p, sample_rate, topple_deg, reward)
+        saved = ckpt.read(checkpoint, p, inputs)
     sim = None
     shake_step = None
     toppled_at: list[float] = []
     try:
-        sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
-        mass, rho_eff = body_mass(sim, body, sc.density_ratio)
-        dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
-        sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
-        z_placed = float(ob.reference_point(sim)[1])
-        if recorder is not None:
-            recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
-                                 "segments": body.segment_names, "phase": "release"})
-        release_time = _release(sim, p, recorder, progress)
-        sim.set_wall_motion(motion)
-        ob.mark_shake_start(sim)
-        release_sink = z_placed - float(ob.reference_point(sim)[1])
+        if saved is None:
+            sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
+            mass, rho_eff = body_mass(sim, body, sc.density_ratio)
+            dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
+            sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
+            z_placed = float(ob.reference_point(sim)[1])
+            if recorder is not None:
+                recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
+                                     "segments": body.segment_names, "phase": "release"})
+            release_time = _release(sim, p, recorder, progress)
+            sim.set_wall_motion(motion)
+            ob.mark_shake_start(sim)
+            release_sink = z_placed - float(ob.reference_point(sim)[1])
+            ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
+            shake_step = sim.step
+        else:  # resume the shaking where the checkpoint left it
+            sim, st = saved.sim, saved.state
+            mass, rho_eff, z_placed = st["mass"], st["rho_eff"], st["z_placed"]
+            release_time, release_sink, shake_step = st["release_time"], st["release_sink"], st["shake_step"]
+            ts, hs, ths = saved.series["t"], saved.series["h"], saved.series["theta"]
+            toppled_at.extend(st["toppled_at"])
+            wall0 -= st["wall_time_s"]
+            if recorder is not None:
+                recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
+                                     "segments": body.segment_names, "phase": "shake", "resumed": True})
         n_steps = round(duration / sim.dt)
+        done = sim.step - shake_step  # steps already shaken (a resumed run); `at` counts from here
         # sample k at the step nearest to k / sample_rate (no drift), k = 1 .. duration * rate
         n_samples = math.floor(duration * sample_rate + 1e-9)
-        sample_steps = [round(k / (sample_rate * sim.dt)) for k in range(1, n_samples + 1)]
-        ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
-        shake_step = sim.step
+        sample_steps = [round(k / (sample_rate * sim.dt)) - done for k in range(1, n_samples + 1)]
 
         topple_rad = None if topple_deg is None else math.radians(topple_deg)
 
@@ -345,16 +388,29 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         at = [(sample_steps, sample)]
         rot: dict[str, list[float]] = {}
         if sc.kind == "sinusoid":
-            rot = _rotation_sampler(sim, sc.frequency, duration, shake_step, at)
+            rot = _rotation_sampler(sim, sc.frequency, duration, shake_step, at,
+                                    None if saved is None else saved.rotation)
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))
-            at.append((range(k_frame, n_steps + 1, k_frame), lambda s: recorder.frame(s, "shake")))
-        try:
-            sim.advance(n_steps=n_steps, at=at, progress=progress, desc="shaking")
-        except _Toppled:
-            pass  # the building has toppled: the rest of the shaking is not simulated
+            at.append(([k - done for k in range(k_frame, n_steps + 1, k_frame)],
+                       lambda s: recorder.frame(s, "shake")))
+        n_left = 0 if toppled_at else n_steps - done
+        writer = None
+        if checkpoint is not None:  # the checkpoint callback comes last: the step's samples are in
+            writer = ckpt.Writer(checkpoint, checkpoint_every, inputs,
+                                 {"shake_step": shake_step, "release_time": float(release_time),
+                                  "release_sink": release_sink, "z_placed": z_placed, "mass": float(mass),
+                                  "rho_eff": float(rho_eff), "toppled_at": toppled_at},
+                                 {"t": ts, "h": hs, "theta": ths}, rot, wall0)
+            at.append((writer.steps(n_left, at), writer))
+        with writer.catch_signals(sim) if writer is not None else contextlib.nullcontext():
+            try:
+                sim.advance(n_steps=n_left, at=at, progress=progress, desc="shaking")
+            except _Toppled:
+                pass  # the building has toppled: the rest of the shaking is not simulated
     except (dem.SimulationUnstable, dem.SettlingTimeout) as exc:
+        ckpt.remove(checkpoint)  # the evaluation is over: a rerun fails the same way
         msg = f"{exc} [while evaluating {where}]"
         if isinstance(exc, dem.SimulationUnstable):
             reason = exc.reason
@@ -407,6 +463,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     result = Result(design=design, scenario=sc_in.name, seed=seed, preset=p.name, metrics=metrics,
                     reward=reward.scalar(terms), reward_terms=terms, t=t, h_mm=h_mm, theta_deg=theta_deg,
                     resolved_scenario=sc, segment_torques=ob.segment_torques(sim), rotation=rotation)
+    ckpt.remove(checkpoint)
     if recorder is not None:
         recorder.finish(result)
     return result, sim

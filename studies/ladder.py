@@ -234,9 +234,15 @@ def runs() -> dict[str, Run]:
             note="dt = t_c/25 (2x fast's) on fast's beds re-settled, history wiped"),
         Run("dt-20", "time step", _coarser("ladder-dt20", 20, WIPED), 1.0,
             note="dt = t_c/20 (2.5x fast's) on fast's beds re-settled, history wiped"),
+        Run("fast-1s", "time", fast, 1.0,
+            note="fast, literal mass, 1 s: bitwise fast-4s@1s, with the rotation series the rectification "
+                 "measure reads"),
         Run("fast-wiped", "preparation",
             fast.replace(name="ladder-fast-wiped", extra={BED_FROM: fast, BED_HISTORY: WIPED}), 1.0,
             note="fast on its own beds re-settled with their history wiped: the preparation alone"),
+        Run("fast-kept", "preparation",
+            fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT}), 1.0,
+            note="fast on its own beds re-settled with their history kept: the re-settle alone"),
         Run("dt-25-kept", "preparation", _coarser("ladder-dt25-kept", 25, KEPT), 1.0,
             note="dt = t_c/25 on fast's beds re-settled with their history kept (the fast-dt25 preset)"),
         Run("kn-1.2e5-kept", "preparation", kn_kept.replace(name="ladder-kn1.2e5-kept"), 1.0,
@@ -286,7 +292,9 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("corner@8s", "fast-8s@8s"),
     ("corner@8s", "fast-4s@1s"),
     # the preparation axis: the same contacts and step on beds prepared another way ...
-    ("fast-4s@1s", "fast-wiped@1s"),
+    ("fast-1s@1s", "fast-wiped@1s"),
+    ("fast-1s@1s", "fast-kept@1s"),
+    ("fast-kept@1s", "dt-25-kept@1s"),
     ("dt-25-kept@1s", "dt-25@1s"),
     ("kn-1.2e5-kept@1s", "kn-1.2e5@1s"),
     # ... and each re-settled rung against a base prepared the same way
@@ -377,12 +385,17 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
     The row has the metrics of :func:`shake_env.evaluate` plus the task's keys; the h(t) and
     theta(t) series go to ``<series_dir>/<eval_id with / as __>.npz``. A run the engine refuses
-    (``shake_env.DemError``) gives ``status = "failed"`` with the reason.
+    (``shake_env.DemError``) gives ``status = "failed"`` with the reason. With a ``series_dir``, the
+    evaluation checkpoints to ``<series_dir>/../checkpoints/`` every 2 minutes, and a stopped one
+    resumes from there (one left by another engine or run definition is dropped, with a warning).
     """
+    import warnings
+
     import shake_env
     from agents.worker import failure_label
     from dem import ENGINE_HASH
     from shake_env.bed_cache import bed_digest
+    from shake_env.checkpoint import CheckpointMismatch
     from shake_env.scenarios import Scenario
     from shake_env.series import write_series
 
@@ -397,15 +410,18 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     row: dict[str, Any] = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir")}
     row["preset"] = preset.name
     row["design"] = design.describe()
+    ckpt = None  # <out>/checkpoints/<eval_id with / as __>.ckpt, written every 2 minutes
+    if task.get("series_dir"):
+        ckpt = Path(task["series_dir"]).parent / "checkpoints" / f"{task['eval_id'].replace('/', '__')}.ckpt"
+    kw = dict(seed=task["seed"], preset=preset, cache_dir=task["cache_dir"], topple_deg=task["stop_tilt_deg"],
+              checkpoint=ckpt, checkpoint_every=120.0)
     try:
-        res = shake_env.evaluate(
-            design,
-            sc,
-            seed=task["seed"],
-            preset=preset,
-            cache_dir=task["cache_dir"],
-            topple_deg=task["stop_tilt_deg"],
-        )
+        try:
+            res = shake_env.evaluate(design, sc, **kw)
+        except CheckpointMismatch as exc:  # left by another engine or definition of the run: start over
+            warnings.warn(f"{exc}; starting over", RuntimeWarning, stacklevel=1)
+            Path(ckpt).unlink()
+            res = shake_env.evaluate(design, sc, **kw)
         row.update({k: float(v) for k, v in res.metrics.items()})
         row["status"] = "ok"
         if task.get("series_dir"):
@@ -535,8 +551,12 @@ def run_ladder(
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
     once, so an interrupt loses only the evaluations in flight.
     """
-    from agents.pool import EvalPool
+    from agents.pool import EvalPool, WorkerLost
     from agents.store import ResultsStore
+
+    def lost_task_row(task: dict[str, Any], exc: WorkerLost) -> dict[str, Any]:  # run_task's row, failed
+        row = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir", "design", "preset")}
+        return {**row, "preset": task["preset"].name, "design": task["design"].describe(), **exc.row_fields()}
 
     out = Path(out)
     designs = design_set() if designs is None else designs
@@ -557,7 +577,10 @@ def run_ladder(
         while pending:
             done, pending = pool.wait_any(pending)
             for f in done:
-                row = f.result()
+                try:
+                    row = f.result()
+                except WorkerLost as exc:  # its worker died twice (the pool retried once)
+                    row = lost_task_row(f.args[0], exc)
                 row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
                 store.append(row)
                 counts[row["status"]] += 1

@@ -375,8 +375,9 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
     written.append(plot_fits(fits, onsets, figs))
     gammas = sorted({float(r["gamma"]) for r in rows})
     seeds = sorted({int(r["seed"]) for r in rows})
-    differs = (f"**What differs from SPEC:** preset `{preset_name}`: {trades} The building's mass is the "
-               "study's literal reading (docs/physics.md section 4). Each run is shaken "
+    differs = (f"**What differs from the study (docs/physics.md):** preset `{preset_name}`: {trades} "
+               "The building's mass is the study's literal reading (docs/physics.md section 4). "
+               "Each run is shaken "
                f"{_duration(rows)} s (the study: 8 s), on beds {seeds}.")
     parts = [
         "# The study on our engine: campaign and reduced sinking model\n",
@@ -419,7 +420,8 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
         *[f"![{p.stem}](study/{p.name})" for p in written
           if p is not None and p.name.startswith("timeseries_")],
         "\n## The reduced sinking model (docs/physics.md section 7)\n",
-        f"**What differs from SPEC:** the runs above (preset `{preset_name}`, shaken {_duration(rows)} s).\n",
+        f"**What differs from the study (docs/physics.md):** the runs above (preset `{preset_name}`, "
+        f"shaken {_duration(rows)} s).\n",
         "Fits of h = h_eq (1 - exp(-b t / h_eq)) (p = 0) and h = h_eq tanh(b t / h_eq) (p = 1) to "
         "each mean h(t) (`shake_env.sinkmodel.fit_best`, least squares, 95 % intervals from the "
         "covariance); the better p by AIC.\n",
@@ -435,9 +437,9 @@ def write(campaign: Path, long: Path | None, out: Path, notes: Path | None = Non
         written += lfigs
         parts += [
             "\n## Long shaking: the study's 8 s\n",
-            f"**What differs from SPEC:** preset `{preset_name}` as above, shaken {_duration(long_rows)} s "
-            "like the study. Read at 1, 2, 4 and 8 s from the same runs (mean [95 % t-interval] over "
-            "beds; a run that toppled by then scores 90 deg).\n",
+            f"**What differs from the study (docs/physics.md):** preset `{preset_name}` as above, shaken "
+            f"{_duration(long_rows)} s like the study. Read at 1, 2, 4 and 8 s from the same runs "
+            "(mean [95 % t-interval] over beds; a run that toppled by then scores 90 deg).\n",
             long_table(long, long_rows), "",
             "Paired on the same beds (* where the interval excludes 0):\n",
             long_pair_table(long, long_rows), "",

@@ -128,7 +128,7 @@ def test_ladder_runs_and_designs_are_as_documented():
     # preparation axis holds the contacts and step and changes only how the beds were prepared
     for name in ("kn-1.2e5", "strict", "dt-25", "dt-20", "fast-wiped"):
         assert runs[name].preset.extra["bed_history"] == "wiped"
-    for name in ("dt-25-kept", "kn-1.2e5-kept"):
+    for name in ("dt-25-kept", "kn-1.2e5-kept", "fast-kept"):
         assert bed_history(runs[name].preset) == "kept"
     assert runs["fast-wiped"].preset.contact == fast.contact
     wiped = runs["fast-wiped"].preset
@@ -209,8 +209,11 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert not ladder.shares_beds("box-20@1s", "spec-bed@1s")
     assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
     fast_family = ladder.bed_family(runs["fast-4s"])
-    for name, r in runs.items():  # same family = the same bed geometry
-        assert (ladder.bed_family(r) == fast_family) == (r.preset.bed == dem.get_preset("fast").bed), name
+    for name, r in runs.items():  # same family = fast's deposited beds (same geometry, re-settled or not)
+        same = r.preset.bed == dem.get_preset("fast").bed and name != "dt-25-dep"
+        assert (ladder.bed_family(r) == fast_family) == same, name
+    # a rung depositing its own beds of the same size is another family: its rows pair with nothing
+    assert not ladder.shares_beds("dt-25-dep@1s", "dt-25-kept@1s")
     # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
     rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
     cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}

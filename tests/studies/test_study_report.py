@@ -22,7 +22,7 @@ def test_study_report_from_campaigns(bed_cache, tmp_path):
     notes.write_text("Hand-written reading.")
     paths = write(grid, long, tmp_path / "docs", notes)
     text = (tmp_path / "docs" / "study.md").read_text()
-    assert "Hand-written reading." in text and "What differs from SPEC" in text
+    assert "Hand-written reading." in text and "What differs from the study (docs/physics.md)" in text
     assert text.count("| No-ring | ") >= 6  # outcome table and fits table, 3 Gamma each
     assert "| Ring | 1 | 0.4 | 2 |" in text  # the long subset read at its end, 2 beds
     for name in ("sink_tilt_vs_gamma", "aspect_ratio_pair", "model_vs_gamma", "timeseries_study-gamma-1.0"):

@@ -1,0 +1,364 @@
+"""Checkpoints inside one evaluation: write, read and check them, and catch SIGTERM/SIGINT.
+
+:func:`shake_env.evaluate` with ``checkpoint=PATH`` writes, while it shakes, one file that holds
+everything needed to go on: the engine's complete state (a :func:`dem.save_snapshot` snapshot),
+the series sampled so far, the bookkeeping of the evaluation (shake start step, release metrics,
+mass, toppled state) and the evaluation's inputs. The same call finds the file and continues from
+it; since the engine continues from a snapshot bitwise, the :class:`~shake_env.Result` is the
+uninterrupted run's to the last bit (``wall_time_s`` apart).
+
+The file is a NumPy ``.npz`` (an uncompressed zip) with the members
+
+- ``meta``: JSON, ``{"kind": KIND, "format": FORMAT_VERSION, "inputs": {...}, "state": {...},
+  "rotation_keys": [...]}``: ``inputs`` as :func:`inputs` makes them, ``state`` the bookkeeping
+  (``shake_step``, ``samples``, ``release_time``, ``release_sink``, ``z_placed``, ``mass``,
+  ``rho_eff``, ``toppled_at``, ``wall_time_s``; floats as JSON writes them, which read back
+  exactly);
+- ``series_t``, ``series_h``, ``series_theta``: the h/theta samples so far (s, m, rad);
+- ``rotation_<key>`` for each of ``rotation_keys``: the rotation series so far;
+- ``snapshot``: the bytes of the engine's snapshot file (uint8).
+
+It is written to a temporary file in the same folder, flushed to disk and renamed over the old one
+(:func:`os.replace`), so a kill at any moment leaves the previous checkpoint or the new one.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import dataclasses
+import json
+import os
+import signal
+import tempfile
+import threading
+import time
+import warnings
+import zipfile
+from collections.abc import Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import dem
+
+from .params_check import check_number
+
+KIND = "shake_env.checkpoint"
+"""The ``meta["kind"]`` of a checkpoint file."""
+
+FORMAT_VERSION = 1
+"""Version of the checkpoint layout (``meta["format"]``)."""
+
+CHECKPOINT_EVERY = 600.0
+"""Default wall-clock seconds between two checkpoints (``checkpoint_every=None``)."""
+
+CHECK_STEPS = 20000
+"""Besides the sample steps, the writer looks at the clock and the signal flag every this many steps, so
+a signal is answered within seconds even where one sample takes minutes (the ``paper`` preset)."""
+
+SERIES = ("t", "h", "theta")
+
+STATE_KEYS = ("shake_step", "samples", "release_time", "release_sink", "z_placed", "mass", "rho_eff",
+              "toppled_at", "wall_time_s")
+
+
+def every_seconds(every: float | None) -> float:
+    """The checked ``checkpoint_every``: seconds >= 0 (None: :data:`CHECKPOINT_EVERY`)."""
+    return CHECKPOINT_EVERY if every is None else check_number("checkpoint_every", every, 0.0)
+
+
+class CheckpointMismatch(ValueError):
+    """A checkpoint was written by an evaluation with other inputs or another engine."""
+
+
+@dataclasses.dataclass
+class Saved:
+    """A checkpoint read back: the simulation and what the evaluation had recorded.
+
+    Attributes:
+        sim: the simulation at the checkpoint.
+        state: the bookkeeping (keys :data:`STATE_KEYS`).
+        series: the h/theta samples so far (``t``, ``h``, ``theta`` lists).
+        rotation: the rotation series so far (lists; empty for non-sinusoidal shaking).
+    """
+
+    sim: dem.Simulation
+    state: dict[str, Any]
+    series: dict[str, list[float]]
+    rotation: dict[str, list[float]]
+
+
+def _plain(obj: Any) -> Any:
+    """``obj`` as JSON reads it back (tuples as lists, numpy scalars as numbers)."""
+    return json.loads(json.dumps(obj, sort_keys=True, default=_json_default))
+
+
+def _json_default(obj: Any) -> Any:
+    if isinstance(obj, np.integer):
+        return int(obj)
+    if isinstance(obj, np.floating):
+        return float(obj)
+    if isinstance(obj, np.ndarray):
+        return obj.tolist()
+    return repr(obj)
+
+
+def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, topple_deg: float | None,
+           reward) -> dict[str, Any]:
+    """The inputs that decide an evaluation's result, as stored in (and checked against) a checkpoint.
+
+    Args:
+        design: the :class:`~shake_env.Design`.
+        scenario: the resolved :class:`~shake_env.Scenario`.
+        seed: bed seed.
+        preset: the preset; its contact, bed and solver enter as :func:`dem.params_hash`, its
+            other settings (shaking, settling, drop gap) as they are.
+        sample_rate: h/theta sampling rate, Hz.
+        topple_deg: toppling angle or None.
+        reward: the :class:`~shake_env.RewardConfig`.
+    """
+    from .version import __version__
+
+    settings = {f.name: getattr(preset, f.name) for f in dataclasses.fields(preset)
+                if f.name not in ("name", "contact", "bed", "solver", "description", "trades")}
+    settings = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in settings.items()}
+    return _plain({
+        "design": design.to_dict(), "scenario": scenario.to_dict(), "seed": int(seed),
+        "preset": preset.name, "params_hash": dem.params_hash(preset.contact, preset.bed, preset.solver),
+        "preset_settings": settings,
+        "sample_rate": float(sample_rate), "topple_deg": None if topple_deg is None else float(topple_deg),
+        "reward": dataclasses.asdict(reward), "ENGINE_HASH": dem.ENGINE_HASH, "version": __version__,
+    })
+
+
+def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
+    if not isinstance(d, dict):
+        return {prefix: d}
+    out: dict[str, Any] = {}
+    for k, v in d.items():
+        out.update(_flat(v, f"{prefix}.{k}" if prefix else str(k)))
+    return out
+
+
+def check_inputs(path: str | os.PathLike, saved: dict[str, Any], wanted: dict[str, Any]) -> None:
+    """Refuse a checkpoint whose inputs are not ``wanted``.
+
+    Raises:
+        CheckpointMismatch: (a ``ValueError``) naming the path and each input that differs, saved
+            and wanted values.
+    """
+    a, b = _flat(saved), _flat(wanted)
+    diff = [k for k in sorted(set(a) | set(b)) if a.get(k, "<absent>") != b.get(k, "<absent>")]
+    if not diff:
+        return
+    shown = "; ".join(f"{k}: checkpoint {a.get(k, '<absent>')!r}, this call {b.get(k, '<absent>')!r}"
+                      for k in diff[:8])
+    more = f" (and {len(diff) - 8} more)" if len(diff) > 8 else ""
+    what = "another engine (ENGINE_HASH) and other inputs" if "ENGINE_HASH" in diff and len(diff) > 1 else (
+        "another engine (ENGINE_HASH)" if diff == ["ENGINE_HASH"] else "other inputs")
+    raise CheckpointMismatch(
+        f"checkpoint {path} was written by an evaluation with {what}: {shown}{more}. It cannot be "
+        f"resumed by this call: delete it to start over, or pass another checkpoint path")
+
+
+def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], state: dict[str, Any],
+          series: dict[str, list[float]], rotation: dict[str, list[float]]) -> Path:
+    """Write a checkpoint atomically (temporary file, fsync, :func:`os.replace`). Returns the path."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, snap = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".snap.npz")
+    os.close(fd)
+    try:
+        dem.save_snapshot(sim, snap)
+        blob = np.frombuffer(Path(snap).read_bytes(), dtype=np.uint8)
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(snap)
+    meta = {"kind": KIND, "format": FORMAT_VERSION, "inputs": inputs,
+            "state": {k: state[k] for k in STATE_KEYS}, "rotation_keys": list(rotation)}
+    arrays = {f"series_{k}": np.asarray(series[k], dtype=np.float64) for k in SERIES}
+    arrays.update({f"rotation_{k}": np.asarray(v, dtype=np.float64) for k, v in rotation.items()})
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            np.savez(fh, meta=np.array(json.dumps(meta, default=_json_default)), snapshot=blob, **arrays)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+class CorruptCheckpoint(Exception):
+    """A checkpoint file that cannot be read (truncated, not a zip, members missing)."""
+
+
+def _read_raw(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
+    """The meta and every array of a checkpoint file; :class:`CorruptCheckpoint` if it is damaged."""
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            meta = json.loads(str(z["meta"]))
+            if not isinstance(meta, dict) or meta.get("kind") != KIND:
+                raise CorruptCheckpoint("not a shake_env checkpoint")
+            if meta.get("format") != FORMAT_VERSION:
+                raise CorruptCheckpoint(f"format {meta.get('format')!r}, not {FORMAT_VERSION}")
+            missing = [k for k in ("inputs", "state", "rotation_keys") if k not in meta]
+            missing += [k for k in STATE_KEYS if k not in meta.get("state", {})]
+            if missing:
+                raise CorruptCheckpoint(f"meta lacks {', '.join(missing)}")
+            names = ["snapshot", *(f"series_{k}" for k in SERIES),
+                     *(f"rotation_{k}" for k in meta["rotation_keys"])]
+            arrays = {k: z[k] for k in names}  # reading each member checks its CRC
+    except CorruptCheckpoint:
+        raise
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError, ValueError, TypeError) as exc:
+        raise CorruptCheckpoint(f"{type(exc).__name__}: {exc}") from exc
+    return meta, arrays
+
+
+def read(path: str | os.PathLike, preset: dem.Preset, wanted: dict[str, Any]) -> Saved | None:
+    """The checkpoint at ``path`` if there is one that this evaluation can resume, else None.
+
+    Args:
+        path: the checkpoint file.
+        preset: the evaluation's preset (its parameters load the snapshot).
+        wanted: the evaluation's :func:`inputs`.
+
+    Returns:
+        The :class:`Saved` state, or None when there is no file or the file is damaged
+        (truncated, not a zip, members missing): then a ``RuntimeWarning`` says so and the
+        evaluation starts over (and overwrites the file with its first checkpoint).
+
+    Raises:
+        CheckpointMismatch: the checkpoint belongs to other inputs or another engine.
+    """
+    path = Path(path)
+    if not path.exists():
+        return None
+    try:
+        meta, arrays = _read_raw(path)
+    except CorruptCheckpoint as exc:
+        _warn_corrupt(path, exc)
+        return None
+    check_inputs(path, meta["inputs"], wanted)
+    fd, snap = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".snap.npz")
+    try:
+        with os.fdopen(fd, "wb") as fh:
+            fh.write(arrays["snapshot"].tobytes())
+        sim = dem.load_snapshot(snap, preset.contact, preset.bed, preset.solver)
+    except (zipfile.BadZipFile, OSError, EOFError, KeyError, ValueError) as exc:
+        _warn_corrupt(path, CorruptCheckpoint(f"snapshot: {type(exc).__name__}: {exc}"))
+        return None
+    finally:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(snap)
+    state = dict(meta["state"])
+    series = {k: [float(x) for x in arrays[f"series_{k}"]] for k in SERIES}
+    rotation = {k: [float(x) for x in arrays[f"rotation_{k}"]] for k in meta["rotation_keys"]}
+    return Saved(sim=sim, state=state, series=series, rotation=rotation)
+
+
+def _warn_corrupt(path: Path, exc: Exception) -> None:
+    warnings.warn(f"checkpoint {path} is damaged ({exc}); the evaluation starts over", RuntimeWarning,
+                  stacklevel=4)
+
+
+def remove(path: str | os.PathLike | None) -> None:
+    """Delete a checkpoint (the evaluation is over); nothing happens where there is none."""
+    if path is not None:
+        with contextlib.suppress(FileNotFoundError):
+            os.unlink(path)
+
+
+class Writer:
+    """The shaking's checkpoint callback (a ``Simulation.advance`` ``at`` callback, listed last).
+
+    At each of its steps it writes a checkpoint when ``every`` wall-clock seconds have passed since
+    the last one (or since the shaking began or resumed), and when a SIGTERM or SIGINT has come
+    (:meth:`catch_signals`) it writes one and raises ``SystemExit(143)`` or ``KeyboardInterrupt``.
+    The lists and dicts it is given are read at each write, so they may grow in place.
+
+    Args:
+        path: the checkpoint file.
+        every: wall-clock seconds between checkpoints (``None``: :data:`CHECKPOINT_EVERY`; 0: at
+            every step the writer is called).
+        inputs: the evaluation's :func:`inputs`.
+        state: the bookkeeping (keys :data:`STATE_KEYS` but ``samples`` and ``wall_time_s``,
+            which the writer fills in).
+        series: the h/theta lists (``t``, ``h``, ``theta``).
+        rotation: the rotation lists.
+        wall0: ``time.perf_counter()`` at the evaluation's start, less any wall time before the
+            checkpoint it resumed from.
+    """
+
+    def __init__(self, path, every: float | None, inputs: dict, state: dict, series: dict, rotation: dict,
+                 wall0: float):
+        self.path, self.every, self.inputs = Path(path), every_seconds(every), inputs
+        self.state, self.series, self.rotation, self.wall0 = state, series, rotation, wall0
+        self.last = time.monotonic()
+        self.pending: int | None = None  # the signal caught and not yet answered
+        self.n_written = 0
+
+    def steps(self, n_steps: int, schedules) -> list[int]:
+        """The steps of an ``advance`` of ``n_steps`` to call the writer at.
+
+        Every step of ``schedules`` (``(steps, fn)`` pairs), every :data:`CHECK_STEPS`-th step and
+        the last.
+        """
+        out = {int(k) for steps, _ in schedules for k in steps if 0 < k <= n_steps}
+        out.update(range(CHECK_STEPS, n_steps + 1, CHECK_STEPS))
+        if n_steps > 0:
+            out.add(n_steps)
+        return sorted(out)
+
+    def write(self, sim: dem.Simulation) -> None:
+        """Write the checkpoint now."""
+        state = dict(self.state, samples=len(self.series["t"]) - 1,
+                     wall_time_s=time.perf_counter() - self.wall0)
+        write(self.path, sim, self.inputs, state, self.series, self.rotation)
+        self.last = time.monotonic()
+        self.n_written += 1
+
+    def __call__(self, sim: dem.Simulation) -> None:
+        """At a check step: write if due or if a signal came; after a signal, exit."""
+        if self.pending is not None:
+            self.answer(sim)
+        if time.monotonic() - self.last >= self.every:
+            self.write(sim)
+
+    def answer(self, sim: dem.Simulation) -> None:
+        """Write a checkpoint and raise what the pending signal asks for."""
+        signum, self.pending = self.pending, None
+        self.write(sim)
+        if signum == signal.SIGINT:
+            raise KeyboardInterrupt(f"SIGINT: checkpoint written to {self.path}")
+        raise SystemExit(128 + int(signum))
+
+    @contextlib.contextmanager
+    def catch_signals(self, sim: dem.Simulation) -> Iterator[None]:
+        """While the block runs, SIGTERM and SIGINT set a flag that the next call answers.
+
+        Handlers are installed only in the main thread and restored afterwards. A signal that
+        came after the last call is answered when the block ends normally.
+        """
+        if threading.current_thread() is not threading.main_thread():
+            yield
+            return
+
+        def handler(signum, _frame):
+            self.pending = signum
+
+        old = {s: signal.getsignal(s) for s in (signal.SIGTERM, signal.SIGINT)}
+        for s in old:
+            signal.signal(s, handler)
+        try:
+            yield
+        finally:
+            for s, h in old.items():
+                signal.signal(s, h if h is not None else signal.SIG_DFL)
+        if self.pending is not None:
+            self.answer(sim)
