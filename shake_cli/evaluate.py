@@ -15,6 +15,8 @@ DESIGNS = ("no-ring", "ring", "ring-ar1", "no-ring-tall", "custom")
 
 COLUMNS = (("final_tilt_deg", "tilt [deg]", "{:+.2f}"), ("max_tilt_deg", "max|tilt| [deg]", "{:.2f}"),
            ("final_sink_mm", "sink [mm]", "{:+.2f}"), ("max_sink_mm", "max sink [mm]", "{:.2f}"),
+           ("ratchet_deg_per_period", "ratchet [deg/period]", "{:+.2f}"),
+           ("rectified_fraction", "rectified", "{:.2f}"),
            ("max_overlap_ratio", "max overlap/r", "{:.3f}"), ("wall_time_s", "wall [s]", "{:.1f}"))
 
 
@@ -113,7 +115,8 @@ def _recorder(args, name: str, seed: int, n_runs: int):
 def format_table(rows: list[tuple[str, int, dict, float]]) -> str:
     """A fixed-width table: design, seed, the metrics of :data:`COLUMNS`, reward."""
     head = ["design", "seed", *[c[1] for c in COLUMNS], "reward"]
-    body = [[name, str(seed), *[fmt.format(m[key]) for key, _, fmt in COLUMNS], f"{rew:.3f}"]
+    body = [[name, str(seed), *[fmt.format(m[key]) if key in m else "-" for key, _, fmt in COLUMNS],
+             f"{rew:.3f}"]
             for name, seed, m, rew in rows]
     widths = [max(len(r[k]) for r in [head, *body]) for k in range(len(head))]
     lines = ["  ".join(c.rjust(w) if k else c.ljust(w)
