@@ -1,8 +1,10 @@
 """shake_env: foundation design under earthquake shaking, as a Gymnasium environment.
 
-Importing the package registers ``shake_env/FoundationDesign-v0`` (and the alias
-``FoundationDesign-v0``, so ``gym.make("shake_env:FoundationDesign-v0")`` works without a
-prior import). The plain Python API, same code path as the environment's ``step``::
+Importing the package registers the tasks of :mod:`shake_env.tasks` (docs/tasks.md):
+``shake_env/FoundationDesign-v0``, ``shake_env/GivenBuilding-v0``,
+``shake_env/GivenBuildingMaterial-v0`` and ``shake_env/GivenBuildingRobust-v0``, each also
+without its namespace, so ``gym.make("shake_env:GivenBuilding-v0")`` works without a prior
+import. The plain Python API, same code path as the environment's ``step``::
 
     from shake_env import Design, evaluate
     result = evaluate(Design.ring(), "study-gamma-1.0", seed=0)  # preset DEFAULT_PRESET, "fast-dt25"
@@ -11,22 +13,21 @@ prior import). The plain Python API, same code path as the environment's ``step`
 
 from __future__ import annotations
 
-import gymnasium as _gym
-
 from dem import PRESETS, DemError, SettlingTimeout, SimulationUnstable, get_preset
 
-from .design import ActionSpace, Design
+from . import tasks as _tasks
+from .design import ActionSpace, Design, GivenBuildingSpace
 from .evaluate import AREAL_DENSITY_RATIO, DEFAULT_PRESET, TOPPLE_DEG, Recorder, Result, evaluate
 from .reward import RewardConfig
 from .scenarios import SCENARIOS, Scenario, get_scenario
+from .tasks import TASKS
 from .version import __version__
 
 ENV_ID = "shake_env/FoundationDesign-v0"
 
-for _id in (ENV_ID, "FoundationDesign-v0"):
-    if _id not in _gym.registry:
-        _gym.register(id=_id, entry_point="shake_env.env:FoundationDesignEnv")
+_tasks.register()
 
-__all__ = ["AREAL_DENSITY_RATIO", "DEFAULT_PRESET", "ENV_ID", "PRESETS", "SCENARIOS", "TOPPLE_DEG",
-           "ActionSpace", "DemError", "Design", "Recorder", "Result", "RewardConfig", "Scenario",
-           "SettlingTimeout", "SimulationUnstable", "__version__", "evaluate", "get_preset", "get_scenario"]
+__all__ = ["AREAL_DENSITY_RATIO", "DEFAULT_PRESET", "ENV_ID", "PRESETS", "SCENARIOS", "TASKS", "TOPPLE_DEG",
+           "ActionSpace", "DemError", "Design", "GivenBuildingSpace", "Recorder", "Result", "RewardConfig",
+           "Scenario", "SettlingTimeout", "SimulationUnstable", "__version__", "evaluate", "get_preset",
+           "get_scenario"]

@@ -333,11 +333,11 @@ class Design:
                 f"{self.n_columns} x {self.n_body_rows} body, {self.n_particles} particles)")
 
     @classmethod
-    def from_action(cls, action, space: ActionSpace | None = None) -> Design:
+    def from_action(cls, action, space: ActionSpace | GivenBuildingSpace | None = None) -> Design:
         """The design an action in ``[-1, 1]^k`` stands for (see :class:`ActionSpace`)."""
         return (space or ActionSpace()).to_design(action)
 
-    def to_action(self, space: ActionSpace | None = None) -> np.ndarray:
+    def to_action(self, space: ActionSpace | GivenBuildingSpace | None = None) -> np.ndarray:
         """The action (float32, in ``[-1, 1]^k``) that maps to this design."""
         return (space or ActionSpace()).to_action(self)
 
@@ -450,19 +450,7 @@ class ActionSpace:
 
     def check_action(self, action) -> np.ndarray:
         """The action as float64 after checking shape, finiteness and bounds (ValueError)."""
-        a = np.asarray(action, dtype=np.float64)
-        if a.shape != (self.dim,):
-            raise ValueError(f"action must have shape ({self.dim},) for dimensions {self.names}, "
-                             f"got {a.shape}")
-        bad = ~np.isfinite(a)
-        if bad.any():
-            k = int(np.argmax(bad))
-            raise ValueError(f"action[{k}] ({self.names[k]}) = {a[k]} is not finite (NaN/inf)")
-        out = np.abs(a) > 1.0 + 1e-6
-        if out.any():
-            k = int(np.argmax(out))
-            raise ValueError(f"action[{k}] ({self.names[k]}) = {a[k]} is outside the action box [-1, 1]")
-        return np.clip(a, -1.0, 1.0)
+        return _check_action(action, self.names)
 
     def to_design(self, action) -> Design:
         """Map an action in ``[-1, 1]^k`` to a (valid) design."""
@@ -500,4 +488,214 @@ class ActionSpace:
                 for n in self.CONTINUOUS]
         if self.n_legs is None:
             rows.append(("n_legs", "[-1,-1/3) -> 2, [-1/3, 1/3) -> 3, [1/3, 1] -> 4"))
+        return rows
+
+
+def _check_action(action, names: tuple[str, ...]) -> np.ndarray:
+    """``action`` as float64 after checking shape, finiteness and the box ``[-1, 1]`` (ValueError)."""
+    a = np.asarray(action, dtype=np.float64)
+    if a.shape != (len(names),):
+        raise ValueError(f"action must have shape ({len(names)},) for dimensions {names}, got {a.shape}")
+    bad = ~np.isfinite(a)
+    if bad.any():
+        k = int(np.argmax(bad))
+        raise ValueError(f"action[{k}] ({names[k]}) = {a[k]} is not finite (NaN/inf)")
+    out = np.abs(a) > 1.0 + 1e-6
+    if out.any():
+        k = int(np.argmax(out))
+        raise ValueError(f"action[{k}] ({names[k]}) = {a[k]} is outside the action box [-1, 1]")
+    return np.clip(a, -1.0, 1.0)
+
+
+def _lattice_key(design: Design) -> tuple:
+    """What the lattice body of ``design`` depends on: two designs with equal keys build the same sites."""
+    return (design.pitch_mm, design.n_columns, design.n_body_rows, design.n_leg_rows,
+            tuple(design.leg_columns()))
+
+
+GIVEN_BUILDING_LEG_COUNTS = (0, 2, 3, 4)
+"""Values of the binned leg-count coordinate of :class:`GivenBuildingSpace` (0 = no legs, the No-ring)."""
+
+
+@dataclass(frozen=True)
+class GivenBuildingSpace:
+    """Affine map between actions in ``[-1, 1]^k`` and the legs under a fixed building.
+
+    The action space of "foundation for a given building" (``shake_env/GivenBuilding-v0``,
+    :mod:`shake_env.tasks`). The main body is fixed, by default the study's 40 x 40 mm square
+    (41 x 41 lattice particles, the No-ring's body); the action chooses the legs under it only.
+    The overall height, so the aspect ratio, follows from the legs, feet included and centre to
+    centre as :class:`Design` counts it: ``AR = (body height + leg height) / width``, from 1.0
+    (no legs) to 1.25 (10 mm legs) by default. The body's mass follows the environment's one
+    convention (proportional to the particle count, :func:`shake_env.evaluate.body_mass`): the
+    building has the No-ring's 1681 particles and mass, the legs add theirs (the Ring's 24).
+
+    Dimensions, in order (each continuous one ``x = lo + (a + 1)/2 (hi - lo)``, then rounded to
+    whole lattice pitches, half up, as :class:`Design` builds it):
+
+    ===  ===============  =====================  ===============================================
+    #    name             default range          note
+    ===  ===============  =====================  ===============================================
+    0    leg_height_mm    [1, 10] mm             starts at one pitch: every legged action has legs
+    1    leg_width_mm     [1, 5] mm
+    2    leg_inset_mm     [0, 8] mm              0 = legs under the corners (the Ring)
+    3    n_legs           4 bins of [-1, 1]      [-1, -0.5) -> **0 legs**, [-0.5, 0) -> 2,
+                                                 [0, 0.5) -> 3, [0.5, 1] -> 4; only when
+                                                 ``n_legs`` is None
+    ===  ===============  =====================  ===============================================
+
+    **No legs** is the lowest bin of the leg-count coordinate: every action there is the bare
+    building (the other coordinates are ignored), for the default building exactly
+    ``Design.no_ring()``. **The Ring** (``Design.ring()``: 2 legs 4 x 3 mm under the corners) is
+    exactly ``to_action(Design.ring()) = [-1/3, 0, -1, -0.25]``. The lengths of the returned
+    :class:`Design` are the lattice's (whole pitches), so two actions that build the same lattice
+    give equal designs. :meth:`to_action` encodes a design (legs at their lattice values, the
+    count at its bin centre) and refuses one this space cannot build, e.g. ``Design.ring_ar1()``
+    (a 36-row body).
+
+    Attributes:
+        leg_height_mm: (lo, hi), mm; lo at least one pitch.
+        leg_width_mm: (lo, hi), mm; lo at least one pitch.
+        leg_inset_mm: (lo, hi), mm; lo >= 0.
+        n_legs: fixed number of legs (2-4: no count coordinate and no No-ring), or None for the
+            binned count coordinate over :data:`GIVEN_BUILDING_LEG_COUNTS`.
+        width_mm: the building's width, mm (centre to centre of the outer columns).
+        body_height_mm: the building's height without legs, mm; None = ``width_mm`` (a square).
+        pitch_mm: lattice pitch, mm.
+    """
+
+    leg_height_mm: tuple[float, float] = (1.0, 10.0)
+    leg_width_mm: tuple[float, float] = (1.0, 5.0)
+    leg_inset_mm: tuple[float, float] = (0.0, 8.0)
+    n_legs: int | None = None
+    width_mm: float = 40.0
+    body_height_mm: float | None = None
+    pitch_mm: float = 1.0
+
+    CONTINUOUS = ("leg_height_mm", "leg_width_mm", "leg_inset_mm")
+
+    def __post_init__(self) -> None:
+        for name in self.CONTINUOUS:
+            lo, hi = getattr(self, name)
+            if not (math.isfinite(lo) and math.isfinite(hi) and lo <= hi):
+                raise ValueError(f"{name} range ({lo}, {hi}) must be finite with lo <= hi")
+        if self.n_legs is not None and (isinstance(self.n_legs, bool)
+                                        or not N_LEGS_RANGE[0] <= self.n_legs <= N_LEGS_RANGE[1]):
+            raise ValueError(f"n_legs = {self.n_legs} is outside the allowed range "
+                             f"{_range_text(*N_LEGS_RANGE)} (or None for a binned dimension with 0 legs)")
+        if self.leg_height_mm[0] < self.pitch_mm or self.leg_width_mm[0] < self.pitch_mm \
+                or self.leg_inset_mm[0] < 0:
+            raise ValueError("leg_height_mm and leg_width_mm ranges must start at >= one pitch "
+                             f"({self.pitch_mm:g} mm; no legs is the leg count's lowest bin) and "
+                             "leg_inset_mm at >= 0")
+        self.building()  # the bare building must be a valid design
+        # worst case: the tallest, widest, most legs at the largest inset
+        n_max = self.n_legs or N_LEGS_RANGE[1]
+        try:
+            self._design(n_max, *(hi for _, hi in (getattr(self, n) for n in self.CONTINUOUS)))
+        except ValueError as exc:
+            raise ValueError(f"action ranges allow invalid designs: {exc}") from None
+
+    # ------------------------------------------------------------------ the building
+    @property
+    def body_rows(self) -> int:
+        """Rows of the fixed main body (41 for the study's 40 mm)."""
+        h = self.width_mm if self.body_height_mm is None else self.body_height_mm
+        return _count(h, self.pitch_mm) + 1
+
+    def building(self) -> Design:
+        """The bare building (no legs): ``Design.no_ring()`` for the default 40 x 40 mm."""
+        return Design(aspect_ratio=self._aspect_ratio(0), leg_height_mm=0.0, width_mm=self.width_mm,
+                      pitch_mm=self.pitch_mm)
+
+    @property
+    def aspect_ratio_range(self) -> tuple[float, float]:
+        """Lowest and highest aspect ratio (feet included) of the designs of this space."""
+        lo = 0 if self.n_legs is None else _count(self.leg_height_mm[0], self.pitch_mm)
+        return self._aspect_ratio(lo), self._aspect_ratio(_count(self.leg_height_mm[1], self.pitch_mm))
+
+    def _aspect_ratio(self, leg_rows: int) -> float:
+        return (self.body_rows - 1 + leg_rows) * self.pitch_mm / self.width_mm
+
+    def _design(self, n_legs: int, height: float, width: float, inset: float) -> Design:
+        p = self.pitch_mm
+        rows = _count(height, p)
+        return Design(aspect_ratio=self._aspect_ratio(rows), leg_height_mm=rows * p,
+                      leg_width_mm=_count(width, p) * p, leg_inset_mm=_count(inset, p) * p,
+                      n_legs=n_legs, width_mm=self.width_mm, pitch_mm=p)
+
+    # ------------------------------------------------------------------ actions
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the action dimensions."""
+        return self.CONTINUOUS + (() if self.n_legs is not None else ("n_legs",))
+
+    @property
+    def dim(self) -> int:
+        """Number of action dimensions."""
+        return len(self.names)
+
+    def check_action(self, action) -> np.ndarray:
+        """The action as float64 after checking shape, finiteness and bounds (ValueError)."""
+        return _check_action(action, self.names)
+
+    def to_design(self, action) -> Design:
+        """Map an action in ``[-1, 1]^k`` to a (valid) design: the building on the action's legs."""
+        a = self.check_action(action)
+        if self.n_legs is not None:
+            n = self.n_legs
+        else:
+            nb = len(GIVEN_BUILDING_LEG_COUNTS)
+            n = GIVEN_BUILDING_LEG_COUNTS[min(math.floor(0.5 * (a[-1] + 1.0) * nb), nb - 1)]
+        if n == 0:
+            return self.building()
+        vals = [lo + 0.5 * (a[k] + 1.0) * (hi - lo)
+                for k, (lo, hi) in enumerate(getattr(self, name) for name in self.CONTINUOUS)]
+        return self._design(n, *vals)
+
+    def to_action(self, design: Design) -> np.ndarray:
+        """The action (float32) mapping to ``design``'s lattice; ValueError if this space cannot build it.
+
+        The legs are encoded at their lattice values, the count at its bin centre; a design without
+        legs at the count's lowest bin with the other coordinates at 0.
+        """
+        same = math.isclose(design.width_mm, self.width_mm) and math.isclose(design.pitch_mm, self.pitch_mm)
+        if not same:
+            raise ValueError(f"design width {design.width_mm:g} mm / pitch {design.pitch_mm:g} mm is not "
+                             f"this building's ({self.width_mm:g} mm / {self.pitch_mm:g} mm)")
+        if design.n_body_rows != self.body_rows:
+            raise ValueError(f"design has a {design.n_columns} x {design.n_body_rows} main body; this "
+                             f"space's building is fixed to {self.building().n_columns} x {self.body_rows}")
+        nb = len(GIVEN_BUILDING_LEG_COUNTS)
+        if not design.has_legs:
+            if self.n_legs is not None:
+                raise ValueError(f"this space fixes n_legs = {self.n_legs}: it has no design without legs")
+            a = [0.0] * len(self.CONTINUOUS) + [2.0 * 0.5 / nb - 1.0]
+        else:
+            if self.n_legs is not None and design.n_legs != self.n_legs:
+                raise ValueError(f"design has n_legs = {design.n_legs} but the action space fixes "
+                                 f"{self.n_legs}")
+            p = self.pitch_mm
+            a = []
+            for name, x in zip(self.CONTINUOUS, (design.n_leg_rows * p, design.n_leg_columns * p,
+                                                 design.n_inset_columns * p), strict=True):
+                lo, hi = getattr(self, name)
+                if not lo - 0.5 * p <= x <= hi + 0.5 * p:
+                    raise ValueError(f"design {name} = {x:g} is outside the action range "
+                                     f"{_range_text(lo, hi)}")
+                a.append(0.0 if hi == lo else float(np.clip(2.0 * (x - lo) / (hi - lo) - 1.0, -1.0, 1.0)))
+            if self.n_legs is None:
+                k = GIVEN_BUILDING_LEG_COUNTS.index(design.n_legs)
+                a.append(2.0 * (k + 0.5) / nb - 1.0)
+        action = np.array(a, dtype=np.float32)
+        back = self.to_design(action)
+        if _lattice_key(back) != _lattice_key(design):
+            raise ValueError(f"{design.describe()} is not a point of this space (nearest: {back.describe()})")
+        return action
+
+    def describe(self) -> list[tuple[str, str]]:
+        """(name, range) for each action dimension, for docs and the CLI."""
+        rows = [(n, _range_text(*getattr(self, n), "mm")) for n in self.CONTINUOUS]
+        if self.n_legs is None:
+            rows.append(("n_legs", "[-1,-0.5) -> 0 (no legs), [-0.5, 0) -> 2, [0, 0.5) -> 3, [0.5, 1] -> 4"))
         return rows

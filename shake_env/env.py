@@ -12,7 +12,7 @@ import numpy as np
 import dem
 
 from . import bed_cache
-from .design import ActionSpace, Design, default_aspect_ratio_range
+from .design import ActionSpace, Design, GivenBuildingSpace, default_aspect_ratio_range
 from .evaluate import DEFAULT_PRESET, TOPPLE_DEG, Result, resolve_preset, run_evaluation
 from .params_check import check_number
 from .reward import RewardConfig
@@ -32,6 +32,11 @@ class Timing:
     """
 
     wall_time_s: float = field(compare=False)
+
+
+ACTION_SPACE_KINDS = ("full", "given-building")
+"""Values of ``FoundationDesignEnv(action_space_kind=...)``: :class:`ActionSpace` and
+:class:`GivenBuildingSpace`."""
 
 
 class FoundationDesignEnv(gym.Env):
@@ -63,6 +68,20 @@ class FoundationDesignEnv(gym.Env):
     | 4   | number of legs | bins -> 2, 3, 4 | only when ``n_legs=None`` |
 
     Actions that are NaN/inf or outside the box raise ValueError.
+
+    With ``action_space_kind="given-building"`` the building is fixed (the study's 40 x 40 mm
+    body, 41 x 41 particles, the No-ring's mass) and the action is the legs under it only
+    (:class:`shake_env.design.GivenBuildingSpace`); the aspect ratio follows from the legs:
+
+    | Num | Action         | Default range         | Unit |
+    |-----|----------------|-----------------------|------|
+    | 0   | leg height     | 1 - 10                | mm (overall AR = (40 + height) / 40) |
+    | 1   | leg width      | 1 - 5                 | mm |
+    | 2   | leg inset      | 0 - 8                 | mm from the outer edge |
+    | 3   | number of legs | bins -> 0, 2, 3, 4    | 0 = no legs, the No-ring; only when ``n_legs=None`` |
+
+    The No-ring is every action with ``a[3] < -0.5``; the Ring is ``[-1/3, 0, -1, -0.25]``
+    (``env.mapping.to_action(Design.ring())``).
 
     ## Observation Space
 
@@ -118,16 +137,22 @@ class FoundationDesignEnv(gym.Env):
 
     ```python
     gym.make("shake_env/FoundationDesign-v0", scenario="study-gamma-1.0", preset="fast-dt25",
-             n_legs=None, width_mm=40.0, bed_seeds=6, reward_mode="scalar", render_mode=None)
+             action_space_kind="full", n_legs=None, width_mm=40.0, bed_seeds=6,
+             reward_mode="scalar", render_mode=None)
     ```
 
     - ``scenario``: name, :class:`Scenario` or a sequence of them (drawn uniformly).
     - ``preset``: a name of :data:`dem.PRESETS` (default "fast-dt25", :data:`shake_env.DEFAULT_PRESET`:
       ``fast`` at twice its time step, checked against it on the fidelity ladder) or a
       :class:`dem.Preset`.
+    - ``action_space_kind``: "full" (default: :class:`shake_env.design.ActionSpace`) or
+      "given-building" (:class:`shake_env.design.GivenBuildingSpace`: the building fixed, the
+      legs the action; ``aspect_ratio_range`` is then refused, and the given building's aspect
+      ratios must lie in the preset's range).
     - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
     - ``width_mm``, ``aspect_ratio_range``, ``leg_height_range_mm``, ``leg_width_range_mm``,
-      ``leg_inset_range_mm``: the design ranges (checked so every action is valid);
+      ``leg_inset_range_mm``: the design ranges (checked so every action is valid;
+      ``leg_height_range_mm=None`` is (0, 10) mm for "full", (1, 10) mm for "given-building");
       ``aspect_ratio_range=None`` takes the preset's default
       (:data:`shake_env.design.PRESET_ASPECT_RATIO`: the range its box holds without the side
       walls deciding outcomes, measured on the fidelity ladder).
@@ -150,6 +175,28 @@ class FoundationDesignEnv(gym.Env):
       last step) or "rerun" (each step recorded by :class:`shake_env.viz.RerunRecorder`
       to ``rerun_target``, recording id from the episode seed).
 
+    ## Tasks
+
+    The registered ids (:data:`shake_env.tasks.TASKS`; docs/tasks.md says what question each
+    asks) are this class with these kwargs, every other argument at its default and
+    overridable in ``gym.make``. All observe ``Box(-1, 1, (4,))``, the scenario context above.
+
+    | id, ``shake_env/...``      | kwargs                                 | action             | reward    |
+    |----------------------------|----------------------------------------|--------------------|-----------|
+    | ``FoundationDesign-v0``      | none                                   | ``(5,)`` full      | T + S     |
+    | ``GivenBuilding-v0``         | ``action_space_kind="given-building"`` | ``(4,)`` legs only | T + S     |
+    | ``GivenBuildingMaterial-v0`` | given-building, ``w_material=5.0``     | ``(4,)`` legs only | T + S + M |
+    | ``GivenBuildingRobust-v0``   | given-building, ``scenario=ROBUST``    | ``(4,)`` legs only | T + S     |
+
+    T, S, M: the tilt, sink and material terms of Rewards; ``ROBUST = ["study-gamma-range",
+    "kanai-tajimi-range"]``.
+
+    The material weight: N counts the whole body, so the fixed building adds a constant 5.0 to
+    every action's cost and each leg particle 5/1681 (the Ring's 24: 0.071, as much as 0.71 deg
+    of tilt); ``reward_mode="vector"`` gives ``-(tilt, sink, material)``. The robust task draws
+    the sinusoid (5 Hz, Gamma uniform in [0.16, 1.5]) or a Kanai-Tajimi record (PGA uniform in
+    [0.2, 1.2] g, a new record each episode) with equal odds; the observation carries the draw.
+
     ## Version History
 
     - v0: first version.
@@ -161,7 +208,7 @@ class FoundationDesignEnv(gym.Env):
                  preset: str | dem.Preset = DEFAULT_PRESET, *, n_legs: int | None = None,
                  width_mm: float = 40.0,
                  aspect_ratio_range: tuple[float, float] | None = None,
-                 leg_height_range_mm: tuple[float, float] = (0.0, 10.0),
+                 leg_height_range_mm: tuple[float, float] | None = None,
                  leg_width_range_mm: tuple[float, float] = (1.0, 5.0),
                  leg_inset_range_mm: tuple[float, float] = (0.0, 8.0),
                  bed_seeds: int | Sequence[int] = 6, w_tilt: float = 1.0, w_sink: float = 1.0,
@@ -171,7 +218,7 @@ class FoundationDesignEnv(gym.Env):
                  rerun_target: str | None = None, progress: bool = False,
                  on_unstable: str = "raise", unstable_reward: float = -10.0,
                  topple_deg: float | None = TOPPLE_DEG, checkpoint: str | None = None,
-                 checkpoint_every: float | None = None):
+                 checkpoint_every: float | None = None, action_space_kind: str = "full"):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
@@ -196,12 +243,32 @@ class FoundationDesignEnv(gym.Env):
         self.bed_seeds = [int(s) for s in bed_seeds]
         if not self.bed_seeds or min(self.bed_seeds) < 0:
             raise ValueError(f"bed_seeds must be a non-empty list of integers >= 0, got {self.bed_seeds}")
-        if aspect_ratio_range is None:
-            aspect_ratio_range = default_aspect_ratio_range(self.preset.name)
-        self.mapping = ActionSpace(aspect_ratio=tuple(aspect_ratio_range),
-                                   leg_height_mm=tuple(leg_height_range_mm),
-                                   leg_width_mm=tuple(leg_width_range_mm),
-                                   leg_inset_mm=tuple(leg_inset_range_mm), n_legs=n_legs, width_mm=width_mm)
+        if action_space_kind not in ACTION_SPACE_KINDS:
+            raise ValueError(f"action_space_kind = {action_space_kind!r}; allowed: "
+                             f"{', '.join(map(repr, ACTION_SPACE_KINDS))}")
+        self.action_space_kind = action_space_kind
+        preset_ar = default_aspect_ratio_range(self.preset.name)
+        self.mapping: ActionSpace | GivenBuildingSpace
+        legs = {"leg_width_mm": tuple(leg_width_range_mm), "leg_inset_mm": tuple(leg_inset_range_mm),
+                "n_legs": n_legs, "width_mm": width_mm}
+        if action_space_kind == "full":
+            self.mapping = ActionSpace(
+                aspect_ratio=tuple(preset_ar if aspect_ratio_range is None else aspect_ratio_range),
+                leg_height_mm=tuple((0.0, 10.0) if leg_height_range_mm is None else leg_height_range_mm),
+                **legs)
+        else:
+            if aspect_ratio_range is not None:
+                raise ValueError("aspect_ratio_range is not an argument of action_space_kind="
+                                 "'given-building': the building is fixed and its aspect ratio "
+                                 "follows from the legs")
+            self.mapping = GivenBuildingSpace(
+                leg_height_mm=tuple((1.0, 10.0) if leg_height_range_mm is None else leg_height_range_mm),
+                **legs)
+            lo, hi = self.mapping.aspect_ratio_range
+            if lo < preset_ar[0] - 1e-9 or hi > preset_ar[1] + 1e-9:
+                raise ValueError(f"the given building's aspect ratios [{lo:g}, {hi:g}] leave the preset "
+                                 f"{self.preset.name!r}'s range [{preset_ar[0]:g}, {preset_ar[1]:g}] "
+                                 "(PRESET_ASPECT_RATIO); lower leg_height_range_mm")
         self.reward_config = RewardConfig(w_tilt=w_tilt, w_sink=w_sink, w_material=w_material,
                                           theta_ref_deg=theta_ref_deg, h_ref_mm=h_ref_mm, n_ref=n_ref)
         self.reward_mode = reward_mode
