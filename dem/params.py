@@ -293,6 +293,9 @@ class Preset:
         settle_max_time: simulated-time guard for bed settling, s.
         body_settle_max_time: simulated-time guard for settling a released intruder, s.
         settle_check_interval: how often (simulated s) the settling loops test the threshold.
+        bed_ke_threshold: kinetic energy (J) below which a new or re-settled bed counts as
+            settled, or None (``ke_threshold``, which also ends the building's release). A
+            lower value settles the bed longer in the same run: its age is an input.
         deposit_mu: grain-grain friction while a new bed is deposited and settles, >= 0, or
             None (the contact law's ``mu``); the bed is then re-settled under the contact law
             with its springs kept (:func:`dem.prepare.prepare_bed`). Higher values pour a
@@ -316,6 +319,7 @@ class Preset:
     settle_max_time: float = 5.0
     body_settle_max_time: float = 3.0
     settle_check_interval: float = 0.01
+    bed_ke_threshold: float | None = None
     deposit_mu: float | None = None
     deposit_restitution: float | None = None
     drop_gap: float = 1.0e-3
@@ -328,11 +332,18 @@ class Preset:
         _check("settle_max_time", self.settle_max_time, 0.0, lo_open=True)
         _check("body_settle_max_time", self.body_settle_max_time, 0.0, lo_open=True)
         _check("settle_check_interval", self.settle_check_interval, 0.0, lo_open=True)
+        if self.bed_ke_threshold is not None:
+            _check("bed_ke_threshold", self.bed_ke_threshold, 0.0, lo_open=True)
         if self.deposit_mu is not None:
             _check("deposit_mu", self.deposit_mu, 0.0, 10.0)
         if self.deposit_restitution is not None:
             _check("deposit_restitution", self.deposit_restitution, 0.0, 1.0, lo_open=True, hi_open=True)
         _check("drop_gap", self.drop_gap, 0.0, 0.05)
+
+    @property
+    def bed_threshold(self) -> float:
+        """The kinetic energy (J) that ends a bed's settling: ``bed_ke_threshold``, else ``ke_threshold``."""
+        return self.ke_threshold if self.bed_ke_threshold is None else self.bed_ke_threshold
 
     def deposit_contact(self) -> ContactParams:
         """The contact law a new bed is poured and settled with (``deposit_mu``, ``deposit_restitution``)."""

@@ -156,7 +156,7 @@ def prepare_bed(preset: Preset, seed: int, progress: bool = False) -> Simulation
     pos, rad = deposit(preset.bed, seed)
     poured = preset.deposit_mu is not None or preset.deposit_restitution is not None
     sim = Simulation(preset.deposit_contact(), preset.bed, preset.solver, pos, rad)
-    settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
+    settle(sim, preset.bed_threshold, preset.settle_max_time, preset.settle_check_interval,
            progress=progress, what="bed", min_time=_fall_time(preset.bed.fill_height))
     if poured:
         sim = resettle(sim, preset, keep_history=True, progress=progress, what="poured bed")
@@ -217,7 +217,7 @@ def resettle(src: Simulation, preset: Preset, keep_history: bool = True, progres
                      src.radius[:n])
     if keep_history:
         transfer_history(src, sim)
-    settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval,
+    settle(sim, preset.bed_threshold, preset.settle_max_time, preset.settle_check_interval,
            progress=progress, what=what)
     return sim
 

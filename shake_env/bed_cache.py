@@ -60,7 +60,7 @@ def bed_key(preset: dem.Preset) -> str:
                 "ke_threshold": preset.ke_threshold, "settle_max_time": preset.settle_max_time,
                 "settle_check_interval": preset.settle_check_interval,
                 "dem": dem.__version__, "engine": dem.ENGINE_HASH, "format": CACHE_FORMAT}
-    for pour in ("deposit_mu", "deposit_restitution"):  # absent when unused: older keys stay
+    for pour in ("bed_ke_threshold", "deposit_mu", "deposit_restitution"):  # absent when unused
         if getattr(preset, pour) is not None:
             protocol[pour] = getattr(preset, pour)
     base = bed_base(preset)

@@ -243,6 +243,9 @@ def runs() -> dict[str, Run]:
         Run("fast-kept", "preparation",
             fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT}), 1.0,
             note="fast on its own beds re-settled with their history kept: the re-settle alone"),
+        Run("fast-rest", "preparation", fast.replace(name="ladder-fast-rest", bed_ke_threshold=1e-9), 1.0,
+            note="fast on its own beds settled on to 1e-9 J in the same run (fast's stop at 1e-7 J, "
+                 "then ~0.1 s more): the bed's age alone (other grain positions: Welch)"),
         Run("dt-25-kept", "preparation", _coarser("ladder-dt25-kept", 25, KEPT), 1.0,
             note="dt = t_c/25 on fast's beds re-settled with their history kept (the fast-dt25 preset)"),
         Run("kn-1.2e5-kept", "preparation", kn_kept.replace(name="ladder-kn1.2e5-kept"), 1.0,
@@ -294,6 +297,7 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     # the preparation axis: the same contacts and step on beds prepared another way ...
     ("fast-1s@1s", "fast-wiped@1s"),
     ("fast-1s@1s", "fast-kept@1s"),
+    ("fast-rest@1s", "fast-1s@1s"),
     ("fast-kept@1s", "dt-25-kept@1s"),
     ("dt-25-kept@1s", "dt-25@1s"),
     ("kn-1.2e5-kept@1s", "kn-1.2e5@1s"),

@@ -113,3 +113,14 @@ def test_optional_friction_fields_keep_old_hashes():
         c, dem.BedParams(), dem.SolverParams(dt=1e-6))
     with pytest.raises(ValueError, match="mu_body"):
         dataclasses.replace(c, mu_body=-1.0)
+
+
+def test_bed_ke_threshold_settles_the_same_run_longer():
+    tiny = dem.get_preset("tiny")
+    young = dem.prepare_bed(tiny, 0)
+    old = dem.prepare_bed(tiny.replace(bed_ke_threshold=1e-9), 0)
+    assert old.kinetic_energy() < 1e-9 and young.kinetic_energy() < tiny.ke_threshold
+    assert old.step > young.step  # the same trajectory, carried on
+    assert tiny.replace(bed_ke_threshold=1e-9).bed_threshold == 1e-9 and tiny.bed_threshold == tiny.ke_threshold
+    with pytest.raises(ValueError, match="bed_ke_threshold"):
+        tiny.replace(bed_ke_threshold=0.0)
