@@ -10,17 +10,7 @@ from __future__ import annotations
 import argparse
 from pathlib import Path
 
-from ._common import parse_seeds
-
-
-def _positive(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"{text!r} is not an integer") from None
-    if v < 1:
-        raise argparse.ArgumentTypeError(f"{v} is outside the allowed range [1, inf)")
-    return v
+from ._common import parse_seeds, positive_int
 
 
 def add_parser(subparsers) -> argparse.ArgumentParser:
@@ -35,9 +25,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     sub = p.add_subparsers(dest="action", metavar="ACTION", required=True)
     r = sub.add_parser("run", help="run or resume the screen")
     r.add_argument("--out", type=Path, default=Path("results/screen"), help="screen folder")
-    r.add_argument("--trajectories", type=_positive, default=10,
+    r.add_argument("--trajectories", type=positive_int, default=10,
                    help="Morris trajectories of the design (fixes the points; default 10)")
-    r.add_argument("--max-trajectories", type=_positive, default=None,
+    r.add_argument("--max-trajectories", type=positive_int, default=None,
                    help="run only the first N trajectories now (default all)")
     r.add_argument("--seeds", type=parse_seeds, default=parse_seeds("0-3"), help="bed seeds (default 0-3)")
     r.add_argument("--workers", type=int, default=1, help="parallel evaluations (spawn; 0 = in-process)")

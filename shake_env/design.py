@@ -362,8 +362,30 @@ def default_aspect_ratio_range(preset: str | None) -> tuple[float, float]:
     return PRESET_ASPECT_RATIO.get(preset, ASPECT_RATIO_RANGE) if preset else ASPECT_RATIO_RANGE
 
 
+class _Actions:
+    """The action layout both action spaces share.
+
+    Their ``CONTINUOUS`` names, then ``n_legs`` unless the leg count is fixed (the subclasses
+    define both).
+    """
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        """Names of the action dimensions."""
+        return self.CONTINUOUS + (() if self.n_legs is not None else ("n_legs",))
+
+    @property
+    def dim(self) -> int:
+        """Number of action dimensions."""
+        return len(self.names)
+
+    def check_action(self, action) -> np.ndarray:
+        """The action as float64 after checking shape, finiteness and bounds (ValueError)."""
+        return _check_action(action, self.names)
+
+
 @dataclass(frozen=True)
-class ActionSpace:
+class ActionSpace(_Actions):
     """Affine map between actions in ``[-1, 1]^k`` and designs.
 
     Dimensions, in order (each ``x = lo + (a + 1)/2 (hi - lo)``):
@@ -438,19 +460,6 @@ class ActionSpace:
         changes.setdefault("aspect_ratio", default_aspect_ratio_range(preset))
         return cls(**changes)
 
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Names of the action dimensions."""
-        return self.CONTINUOUS + (() if self.n_legs is not None else ("n_legs",))
-
-    @property
-    def dim(self) -> int:
-        """Number of action dimensions."""
-        return len(self.names)
-
-    def check_action(self, action) -> np.ndarray:
-        """The action as float64 after checking shape, finiteness and bounds (ValueError)."""
-        return _check_action(action, self.names)
 
     def to_design(self, action) -> Design:
         """Map an action in ``[-1, 1]^k`` to a (valid) design."""
@@ -518,7 +527,7 @@ GIVEN_BUILDING_LEG_COUNTS = (0, 2, 3, 4)
 
 
 @dataclass(frozen=True)
-class GivenBuildingSpace:
+class GivenBuildingSpace(_Actions):
     """Affine map between actions in ``[-1, 1]^k`` and the legs under a fixed building.
 
     The action space of "foundation for a given building" (``shake_env/GivenBuilding-v0``,
@@ -625,19 +634,6 @@ class GivenBuildingSpace:
                       n_legs=n_legs, width_mm=self.width_mm, pitch_mm=p)
 
     # ------------------------------------------------------------------ actions
-    @property
-    def names(self) -> tuple[str, ...]:
-        """Names of the action dimensions."""
-        return self.CONTINUOUS + (() if self.n_legs is not None else ("n_legs",))
-
-    @property
-    def dim(self) -> int:
-        """Number of action dimensions."""
-        return len(self.names)
-
-    def check_action(self, action) -> np.ndarray:
-        """The action as float64 after checking shape, finiteness and bounds (ValueError)."""
-        return _check_action(action, self.names)
 
     def to_design(self, action) -> Design:
         """Map an action in ``[-1, 1]^k`` to a (valid) design: the building on the action's legs."""

@@ -328,9 +328,11 @@ def report(out: str | Path = "results/screen") -> Path:
     hits = contrast_points(outs)
     lines += ["## The question", "",
               "Points where the No-ring rectifies (rectified fraction >= 0.8, mean over beds) while the "
-              "Ring's |ratchet rate| exceeds the No-ring's (paired 95 % t-interval over the beds above 0): "
+              "Ring's absolute ratchet rate exceeds the No-ring's (paired 95 % t-interval over the beds "
+              "above 0): "
               + (", ".join(hits) if hits else "**none** of the points run so far") + ".", ""]
-    lines += ["## Points", "", "| point | inputs | bed density kg/m^3 | |rate| No-ring | |rate| Ring | "
+    lines += ["## Points", "", "Means over the beds; rate: the absolute ratchet rate, deg/period.", "",
+              "| point | inputs | bed density kg/m^3 | rate No-ring | rate Ring | "
               "fraction No-ring | fraction Ring | max tilt No-ring | max tilt Ring |",
               "|---|---|---|---|---|---|---|---|---|"]
     for p, o in outs.items():

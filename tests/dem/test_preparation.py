@@ -121,6 +121,7 @@ def test_bed_ke_threshold_settles_the_same_run_longer():
     old = dem.prepare_bed(tiny.replace(bed_ke_threshold=1e-9), 0)
     assert old.kinetic_energy() < 1e-9 and young.kinetic_energy() < tiny.ke_threshold
     assert old.step > young.step  # the same trajectory, carried on
-    assert tiny.replace(bed_ke_threshold=1e-9).bed_threshold == 1e-9 and tiny.bed_threshold == tiny.ke_threshold
+    assert tiny.replace(bed_ke_threshold=1e-9).bed_threshold == 1e-9
+    assert tiny.bed_threshold == tiny.ke_threshold
     with pytest.raises(ValueError, match="bed_ke_threshold"):
         tiny.replace(bed_ke_threshold=0.0)
