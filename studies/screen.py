@@ -313,13 +313,18 @@ def report(out: str | Path = "results/screen") -> Path:
     if res:
         lines += ["## Morris mu* [95 % bootstrap] and sigma per output", "",
                   "mu* is the mean |elementary effect| over trajectories, in the output's unit per "
-                  "unit of the input's range; sigma their spread (interactions or non-linearity).", ""]
+                  "unit of the input's range; sigma their spread (interactions or non-linearity)."
+                  + (" With one trajectory each mu* is a single elementary effect (on the mean over the "
+                     "beds): no interval and no sigma yet, and a ranking only as good as one step."
+                     if n_done < 2 else ""), ""]
         for o, r in res.items():
             order = np.argsort(-np.asarray(r["mu_star"]))
             lines += [f"### {o}", "", "| input | mu* | 95 % | sigma |", "|---|---|---|---|"]
             for i in order:
                 ms, c, sg = r["mu_star"][i], r["mu_star_conf"][i], r["sigma"][i]
-                lines.append(f"| {r['names'][i]} | {ms:.3g} | [{ms - c:.3g}, {ms + c:.3g}] | {sg:.3g} |")
+                ci = f"[{ms - c:.3g}, {ms + c:.3g}]" if n_done >= 2 else "–"
+                lines.append(f"| {r['names'][i]} | {ms:.3g} | {ci} | {sg:.3g} |" if n_done >= 2
+                             else f"| {r['names'][i]} | {ms:.3g} | {ci} | – |")
             lines.append("")
         _plots(out, res)
         lines += ["Figures: " + ", ".join(f"[{o}](figures/morris_{o}.png)" for o in res), ""]
