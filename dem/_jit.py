@@ -6,11 +6,6 @@ copies of a loop (it unswitches loops on runtime flags), so the same step could 
 differently depending on where a chunk of steps ends: results would depend on how often a
 callback runs. Strict arithmetic keeps every step bitwise reproducible whatever the chunking,
 and keeps NaN visible to the blow-up detector. Measured cost: see docs/benchmarks.md.
-
-``error_model="numpy"``: a division by zero gives inf or NaN (IEEE) instead of raising
-``ZeroDivisionError``, so divisions carry no zero test and branch. It changes no finite
-result, bit for bit; a non-finite state is caught by the kernels' own checks
-(:data:`dem.kernels.UNSTABLE_NAN`).
 """
 
 from __future__ import annotations
@@ -21,7 +16,5 @@ import numba
 
 FASTMATH: bool = False
 
-ERROR_MODEL: str = "numpy"
-
-njit = functools.partial(numba.njit, cache=True, fastmath=FASTMATH, nogil=True, error_model=ERROR_MODEL)
-"""``numba.njit`` with the project's flags: ``cache=True``, strict IEEE arithmetic, numpy's error model."""
+njit = functools.partial(numba.njit, cache=True, fastmath=FASTMATH, nogil=True)
+"""``numba.njit`` with the project's flags: ``cache=True``, strict IEEE arithmetic."""

@@ -42,42 +42,28 @@ MAX_CELLS_PER_AXIS = 4096
 # --------------------------------------------------------------------------------------------
 
 @njit(inline="always")
-def damping(mi, mj, gamma_n, gamma_t):
-    """Dashpot coefficients ``(m_eff gamma_n, m_eff gamma_t)`` of a pair, ``m_eff = m_i m_j/(m_i + m_j)``.
+def normal_force(kn, gamma_n, m_eff, delta, vn):
+    """Hooke + dashpot normal force, never attractive: ``F_n = max(0, k_n delta - m_eff gamma_n v_n)``.
 
-    Computed once per pair at each neighbour-list rebuild (:func:`build_neighbors`), not per
-    contact and step: ``m_eff`` never changes during a run. The products are the very
-    intermediates the contact law rounds (``(m_eff gamma) v``), so forces keep their bits.
+    ``vn`` is the normal relative velocity, positive when the particles separate (N).
     """
-    m_eff = mi * mj / (mi + mj)
-    return m_eff * gamma_n, m_eff * gamma_t
-
-
-@njit(inline="always")
-def normal_force(kn, damp_n, delta, vn):
-    """Hooke + dashpot normal force, never attractive: ``F_n = max(0, k_n delta - (m_eff gamma_n) v_n)``.
-
-    ``damp_n = m_eff gamma_n`` (kg/s, :func:`damping`); ``vn`` is the normal relative velocity,
-    positive when the particles separate (N).
-    """
-    fn = kn * delta - damp_n * vn
+    fn = kn * delta - m_eff * gamma_n * vn
     return fn if fn > 0.0 else 0.0
 
 
 @njit(inline="always")
-def tangential_force(kt, damp_t, mu, fn, xi_old, vt, dt):
+def tangential_force(kt, gamma_t, mu, m_eff, fn, xi_old, vt, dt):
     """Tangential spring with history, Coulomb-truncated (Cundall & Strack 1979; LAMMPS gran/hooke/history).
 
     ``xi = xi_old + v_t dt``; ``F_t = -(k_t xi + m_eff gamma_t v_t)``. If ``|F_t| > mu F_n``
     then ``F_t = sign(F_t) mu F_n`` and ``xi`` is rescaled so that ``k_t xi + m_eff gamma_t v_t
-    = -F_t`` (the spring holds exactly the sliding force). ``damp_t = m_eff gamma_t`` (kg/s,
-    :func:`damping`).
+    = -F_t`` (the spring holds exactly the sliding force).
 
     Returns:
         (F_t, xi): the tangential force along ``t`` (N) and the new history (m).
     """
     xi = xi_old + vt * dt
-    damp = damp_t * vt
+    damp = m_eff * gamma_t * vt
     ft = -(kt * xi + damp)
     fmax = mu * fn
     # written with selects, not branches: sticking or sliding is hard to predict
@@ -92,23 +78,19 @@ def tangential_force(kt, damp_t, mu, fn, xi_old, vt, dt):
 # --------------------------------------------------------------------------------------------
 
 @njit
-def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, old_hist, old_fn, old_ft,
-                    new_start, capacity):
+def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn, old_ft, new_start,
+                    capacity):
     """Build the Verlet half list with a cell list (counting sort), carrying contact history over.
 
     Cells are at least ``2 r_max + skin`` wide, so the 3 x 3 stencil around a particle's
     cell holds every partner within the cut-off. Cell indices are clamped to the grid, which
     only adds candidates (the distance test is exact), never drops one. Pairs of particles of
-    the same body are skipped. Each pair's dashpot coefficients (:func:`damping`) are stored
-    with it.
+    the same body are skipped.
 
     Args:
         pos: (N, 2) positions, m.
         radius: (N,) radii, m.
         body: (N,) body index, -1 for grains.
-        cmass: (N,) contact masses (a body member's is its body's), kg.
-        gn: normal damping rate gamma_n, 1/s.
-        gt: tangential damping rate gamma_t, 1/s.
         skin: Verlet skin, m.
         old_start: (N_old+1,) CSR offsets of the previous list (history source).
         old_j: partners of the previous list.
@@ -119,8 +101,7 @@ def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, ol
         capacity: initial capacity of the new list.
 
     Returns:
-        (nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt): the new list's arrays (grown if needed);
-        ``nl_dn``/``nl_dt`` are ``m_eff gamma_n``/``m_eff gamma_t`` per pair, kg/s.
+        (nl_j, nl_hist, nl_fn, nl_ft): the new list's arrays (grown if needed).
     """
     n = pos.shape[0]
     rmax = 0.0
@@ -163,8 +144,6 @@ def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, ol
     nl_hist = np.zeros(cap, np.float64)
     nl_fn = np.zeros(cap, np.float64)
     nl_ft = np.zeros(cap, np.float64)
-    nl_dn = np.zeros(cap, np.float64)
-    nl_dt = np.zeros(cap, np.float64)
     m = 0
     for i in range(n):
         new_start[i] = m
@@ -172,7 +151,6 @@ def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, ol
         zi = pos[i, 1]
         ri = radius[i]
         bi = body[i]
-        mi = cmass[i]
         c = cid[i]
         cz0 = c // ncx
         cx0 = c - cz0 * ncx
@@ -196,10 +174,7 @@ def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, ol
                             nl_hist = _grow_float(nl_hist, cap)
                             nl_fn = _grow_float(nl_fn, cap)
                             nl_ft = _grow_float(nl_ft, cap)
-                            nl_dn = _grow_float(nl_dn, cap)
-                            nl_dt = _grow_float(nl_dt, cap)
                         nl_j[m] = j
-                        nl_dn[m], nl_dt[m] = damping(mi, cmass[ju], gn, gt)
                         h = 0.0
                         f1 = 0.0
                         f2 = 0.0
@@ -215,25 +190,7 @@ def build_neighbors(pos, radius, body, cmass, gn, gt, skin, old_start, old_j, ol
                         nl_ft[m] = f2
                         m += 1
     new_start[n] = m
-    return nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt
-
-
-@njit
-def pair_damping(nl_start, nl_j, cmass, gn, gt):
-    """The dashpot coefficients of an existing list, as :func:`build_neighbors` stores them.
-
-    For a state whose list was not built here (a loaded snapshot) or whose gamma changed.
-
-    Returns:
-        (nl_dn, nl_dt): arrays as long as ``nl_j`` (zero past the active part), kg/s.
-    """
-    nl_dn = np.zeros(nl_j.shape[0], np.float64)
-    nl_dt = np.zeros(nl_j.shape[0], np.float64)
-    for i in range(nl_start.shape[0] - 1):
-        mi = cmass[i]
-        for k in range(nl_start[i], nl_start[i + 1]):
-            nl_dn[k], nl_dt[k] = damping(mi, cmass[np.uint64(nl_j[k])], gn, gt)
-    return nl_dn, nl_dt
+    return nl_j, nl_hist, nl_fn, nl_ft
 
 
 @njit
@@ -255,18 +212,16 @@ def _grow_float(a, cap):
 # --------------------------------------------------------------------------------------------
 
 @njit
-def compute_forces(dt_hist, kn, kt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
-                   pos, vel, omega, force, torque, radius, wdn, wdt,
-                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt, store):
+def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
+                   pos, vel, omega, force, torque, radius, cmass,
+                   whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
     """Zero and accumulate all contact forces and torques (grain-grain, grain-body, walls).
 
     Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; they move
-    with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``: dashpot
-    coefficients ``wdn = m_i gamma_n``, ``wdt = m_i gamma_t`` per particle) and friction
+    with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``) and friction
     ``mu_w`` (side walls) and ``mu_f`` (floor). A pair with a body member (index ``>= ng``:
-    bodies follow the grains) has friction ``mu_b``, a grain pair ``mu``; its dashpot
-    coefficients ``nl_dn``, ``nl_dt`` come with the list (:func:`build_neighbors`). Histories
-    advance by ``v_t * dt_hist`` (0 to evaluate without advancing).
+    bodies follow the grains) has friction ``mu_b``, a grain pair ``mu``. Histories advance
+    by ``v_t * dt_hist`` (0 to evaluate without advancing).
     With ``store`` the per-contact forces are written to ``nl_fn/nl_ft`` and ``wfn/wft`` for
     the observers; :func:`run_steps` stores them on its last step only (the stores cost ~15 %
     of the force pass and nothing in the dynamics reads them).
@@ -289,6 +244,7 @@ def compute_forces(dt_hist, kn, kt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
         vxi = vel[i, 0]
         vzi = vel[i, 1]
         wi = omega[i]
+        mi = cmass[i]
         fxi = 0.0
         fzi = 0.0
         ti = 0.0
@@ -321,8 +277,8 @@ def compute_forces(dt_hist, kn, kt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
                 vrx = vxi - vw
                 vn = vrx * nx + vzi * nz
                 vt = vzi * nx - vrx * nz - ri * wi
-                fn = normal_force(kn, wdn[i], delta, vn)
-                ft, xi_t = tangential_force(kt, wdt[i], mu_w if w < 2 else mu_f, fn, whist[i, w], vt,
+                fn = normal_force(kn, gn, mi, delta, vn)
+                ft, xi_t = tangential_force(kt, gt, mu_w if w < 2 else mu_f, mi, fn, whist[i, w], vt,
                                             dt_hist)
                 whist[i, w] = xi_t
                 if store:
@@ -354,9 +310,11 @@ def compute_forces(dt_hist, kn, kt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
             vrz = vzi - vel[j, 1]
             vn = vrx * nx + vrz * nz
             vt = vrz * nx - vrx * nz - (ri * wi + rj * omega[j])
-            fn = normal_force(kn, nl_dn[k], delta, vn)
+            mj = cmass[j]
+            meff = mi * mj / (mi + mj)
+            fn = normal_force(kn, gn, meff, delta, vn)
             # j > i (half list) and bodies follow the grains: j >= ng iff the pair has a body member
-            ft, xi_t = tangential_force(kt, nl_dt[k], mu_b if nl_j[k] >= ng else mu, fn, nl_hist[k], vt,
+            ft, xi_t = tangential_force(kt, gt, mu_b if nl_j[k] >= ng else mu, meff, fn, nl_hist[k], vt,
                                         dt_hist)
             nl_hist[k] = xi_t
             if store:
@@ -426,23 +384,19 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
               wall_x, wall_v, ng,
               pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
               bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
-              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt, xref):
+              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref):
     """Advance ``n_steps`` steps of velocity Verlet (kick-drift-kick) for grains and bodies.
 
     Per step: ``v += dt/2 (F/m + g)``, ``omega += dt/2 tau/I``; ``x += dt v`` (bodies:
     ``X += dt V``, ``theta += dt Omega``, members placed rigidly); walls moved to
     ``wall_x[k]``; Verlet list rebuilt if any particle moved more than skin/2; forces at the
-    new positions; second half kick. Forces on entry must be those of the entry state, and
-    ``nl_dn``/``nl_dt`` the list's dashpot coefficients for these ``cmass``, ``gn``, ``gt``.
+    new positions; second half kick. Forces on entry must be those of the entry state.
 
     Returns:
-        (status, steps_done, particle, value, max_overlap, n_rebuilds, nl_j, nl_hist, nl_fn, nl_ft,
-        nl_dn, nl_dt)
+        (status, steps_done, particle, value, max_overlap, n_rebuilds, nl_j, nl_hist, nl_fn, nl_ft)
     """
     n = pos.shape[0]
     nb = bpos.shape[0]
-    wdn = cmass * gn  # walls: m_eff = m_i, so m_i gamma (the same rounding as the scalar product)
-    wdt = cmass * gt
     h = 0.5 * dt
     lim = 0.25 * skin * skin
     max_seen = 0.0
@@ -505,23 +459,23 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
                 if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
                         and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
                     return (UNSTABLE_NAN, step, i, np.nan, max_seen, rebuilds,
-                            nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt)
+                            nl_j, nl_hist, nl_fn, nl_ft)
             old_start = nl_start.copy()
-            nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt = build_neighbors(
-                pos, radius, body, cmass, gn, gt, skin, old_start, nl_j, nl_hist, nl_fn, nl_ft, nl_start,
+            nl_j, nl_hist, nl_fn, nl_ft = build_neighbors(
+                pos, radius, body, skin, old_start, nl_j, nl_hist, nl_fn, nl_ft, nl_start,
                 nl_j.shape[0])
             xref[:, :] = pos
             rebuilds += 1
-        ovr, arg = compute_forces(dt, kn, kt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
+        ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
                                   wall_v[step],
-                                  pos, vel, omega, force, torque, radius, wdn, wdt,
-                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt,
+                                  pos, vel, omega, force, torque, radius, cmass,
+                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
                                   step == n_steps - 1)
         if ovr > max_seen:
             max_seen = ovr
         if ovr > max_ovr_allowed:
             return (UNSTABLE_OVERLAP, step, arg, ovr, max_seen, rebuilds,
-                    nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt)
+                    nl_j, nl_hist, nl_fn, nl_ft)
         if nb > 0:
             body_sums(ng, pos, force, torque, body, bpos, bforce, btorque)
     # second half kick of the last step (written exactly as in the fused loop above)
@@ -546,8 +500,8 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
         if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
                 and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
             return (UNSTABLE_NAN, n_steps - 1, i, np.nan, max_seen, rebuilds,
-                    nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt)
-    return OK, n_steps, -1, 0.0, max_seen, rebuilds, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt
+                    nl_j, nl_hist, nl_fn, nl_ft)
+    return OK, n_steps, -1, 0.0, max_seen, rebuilds, nl_j, nl_hist, nl_fn, nl_ft
 
 
 @njit

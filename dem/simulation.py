@@ -101,9 +101,6 @@ class Simulation:
         self.nl_hist = np.zeros(0)
         self.nl_fn = np.zeros(0)
         self.nl_ft = np.zeros(0)
-        self.nl_dn = np.zeros(0)
-        self.nl_dt = np.zeros(0)
-        self.damping_for: tuple[float, float] = (self.contact.gamma_n, self.contact.gamma_t)
         self.xref = np.zeros((n, 2))
         self.step = 0
         self.motion: WallMotion = Static()
@@ -219,37 +216,22 @@ class Simulation:
             kernels.place_members(self.n_grains, self.pos, self.vel, self.omega, self.body,
                                   self.offs, self.bpos, self.bvel, self.bang, self.bomg)
         cap = max(len(self.nl_j), 8 * n)
-        c = self.contact
-        (self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft, self.nl_dn,
-         self.nl_dt) = kernels.build_neighbors(
-            self.pos, self.radius, self.body, self.cmass, c.gamma_n, c.gamma_t, self.solver.skin,
-            old_start, self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft, new_start, cap)
-        self.damping_for = (c.gamma_n, c.gamma_t)
+        self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft = kernels.build_neighbors(
+            self.pos, self.radius, self.body, self.solver.skin, old_start, self.nl_j,
+            self.nl_hist, self.nl_fn, self.nl_ft, new_start, cap)
         self.nl_start = new_start
         self.xref = self.pos.copy()
         xw, vw = self.wall_state()
-        kernels.compute_forces(0.0, c.kn, c.kt, c.mu, c.mu_wall, c.floor_mu,
+        c = self.contact
+        kernels.compute_forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu,
                                c.body_mu, self.n_grains, self.bed.box_width, xw, vw, self.pos, self.vel,
-                               self.omega, self.force, self.torque, self.radius, self.cmass * c.gamma_n,
-                               self.cmass * c.gamma_t, self.whist,
+                               self.omega, self.force, self.torque, self.radius, self.cmass,
+                               self.whist,
                                self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
-                               self.nl_fn, self.nl_ft, self.nl_dn, self.nl_dt, True)
+                               self.nl_fn, self.nl_ft, True)
         if self.bodies:
             kernels.body_sums(self.n_grains, self.pos, self.force, self.torque, self.body,
                               self.bpos, self.bforce, self.btorque)
-
-    def update_damping(self) -> None:
-        """Recompute the list's per-pair dashpot coefficients ``m_eff gamma`` (:func:`kernels.damping`).
-
-        They are stored with the neighbour list at each rebuild; this recomputes them for the
-        list as it stands, bit for bit as a rebuild would, where it was not built by this
-        object (a loaded snapshot) or the contact law's gamma changed since. Histories and
-        forces are untouched.
-        """
-        c = self.contact
-        self.nl_dn, self.nl_dt = kernels.pair_damping(self.nl_start, self.nl_j, self.cmass, c.gamma_n,
-                                                      c.gamma_t)
-        self.damping_for = (c.gamma_n, c.gamma_t)
 
     # ---------------------------------------------------------------- walls
     def set_wall_motion(self, motion: WallMotion, start_now: bool = True) -> None:
@@ -344,14 +326,12 @@ class Simulation:
                 bar.close()
 
     def _run(self, n: int) -> None:
-        c, s = self.contact, self.solver
-        if self.damping_for != (c.gamma_n, c.gamma_t) or len(self.nl_dn) != len(self.nl_j):
-            self.update_damping()
         steps = self.step + 1 + np.arange(n) - self.motion_start_step
         t = steps * self.solver.dt
         active = steps >= 0
         xw = np.where(active, self.motion.displacement(np.maximum(t, 0.0)), 0.0)
         vw = np.where(active, self.motion.velocity(np.maximum(t, 0.0)), 0.0)
+        c, s = self.contact, self.solver
         out = kernels.run_steps(
             n, s.dt, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
             s.gravity[0], s.gravity[1],
@@ -361,9 +341,9 @@ class Simulation:
             self.offs, self.bpos, self.bvel, self.bang, self.bomg, 1.0 / np.maximum(self.bmass, 1e-300),
             1.0 / np.maximum(self.binertia, 1e-300), self.bforce, self.btorque, self.whist,
             self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft,
-            self.nl_dn, self.nl_dt, self.xref)
+            self.xref)
         status, done, particle, value, max_ovr, rebuilds = out[:6]
-        self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft, self.nl_dn, self.nl_dt = out[6:]
+        self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft = out[6:]
         self.max_overlap_seen = max(self.max_overlap_seen, max_ovr)
         self.n_rebuilds += rebuilds
         if status != kernels.OK:

@@ -1,8 +1,7 @@
 """Save and load the complete state of a :class:`~dem.simulation.Simulation` (``.npz``).
 
 A snapshot holds every array the kernels read or write (positions, velocities, angles,
-rotation rates, forces, contact and wall history, the neighbour list; not the list's dashpot
-coefficients, recomputed on loading), the step counter,
+rotation rates, forces, contact and wall history, the neighbour list), the step counter,
 the wall motion and its start step (the shaker phase), the bodies, and the hash of the
 physics parameters. Continuing from a loaded snapshot is therefore bitwise identical to
 continuing in memory. Loading with parameters whose hash differs raises
@@ -116,7 +115,6 @@ def load(path: str | os.PathLike, contact: ContactParams, bed: BedParams, solver
             sim.bodies.append(BodyRecord(body, b["mass"], b["inertia"], b["first"], b["count"],
                                          z[f"body{k}_site_index"],
                                          np.asarray(body.reference_site - body.centroid)))
-    sim.update_damping()  # not stored: a function of the list and the masses, recomputed bit for bit
     return sim
 
 

@@ -6,8 +6,7 @@ Modules: :mod:`~dem.bench.beds` (the standard bed and the cache of settled state
 goes), :mod:`~dem.bench.evaluation` (design evaluations, evaluations per hour),
 :mod:`~dem.bench.scaling` (throughput against N), :mod:`~dem.bench.peer` (the side-by-side
 run with LAMMPS), :mod:`~dem.bench.lammps` (export to LAMMPS, run it, parse its output),
-:mod:`~dem.bench.report` (the run and its printout), :mod:`~dem.bench.cli` (the flags) and
-:mod:`~dem.bench.ab` (two revisions side by side: throughput A/B and a bitwise trace).
+:mod:`~dem.bench.report` (the run and its printout) and :mod:`~dem.bench.cli` (the flags).
 The names below are re-exported so that ``from dem import bench; bench.X`` works.
 """
 

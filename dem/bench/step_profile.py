@@ -119,17 +119,15 @@ def profile_step(sim: Simulation, n_steps: int, batches: int = 30) -> Profile:
 
     def fargs():
         xw, vw = sim.wall_state()
-        return (0.0, c.kn, c.kt, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
+        return (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
                 sim.n_grains, sim.bed.box_width, xw, vw,
                 sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius,
-                sim.cmass * c.gamma_n, sim.cmass * c.gamma_t, sim.whist.copy(), sim.wfn.copy(),
-                sim.wft.copy(), sim.nl_start, sim.nl_j, sim.nl_hist.copy(), sim.nl_fn.copy(),
-                sim.nl_ft.copy(), sim.nl_dn, sim.nl_dt, False)
+                sim.cmass, sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j,
+                sim.nl_hist.copy(), sim.nl_fn.copy(), sim.nl_ft.copy(), False)
 
     def bargs():
-        return (sim.pos, sim.radius, sim.body, sim.cmass, c.gamma_n, c.gamma_t, sim.solver.skin,
-                sim.nl_start.copy(), sim.nl_j, sim.nl_hist, sim.nl_fn, sim.nl_ft,
-                np.zeros(n + 1, np.int32), len(sim.nl_j))
+        return (sim.pos, sim.radius, sim.body, sim.solver.skin, sim.nl_start.copy(), sim.nl_j,
+                sim.nl_hist, sim.nl_fn, sim.nl_ft, np.zeros(n + 1, np.int32), len(sim.nl_j))
 
     def once(fn, k, args):
         t0 = time.perf_counter()

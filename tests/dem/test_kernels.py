@@ -3,14 +3,10 @@
 A small random configuration exercises every branch: grain-grain, grain-body (the body's
 total mass enters m_eff), the three walls moving with the box, sticking and sliding
 tangential springs (random histories, some beyond the Coulomb limit), and damped normal
-forces that the clamp at zero cuts off. On the same configuration the kernel also equals,
-bit for bit, a plain-Python transcription of its loop that computes ``m_eff`` from the masses
-per contact (the dashpot coefficients stored with the list must not change a force's bits).
+forces that the clamp at zero cuts off.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 import pytest
@@ -61,168 +57,16 @@ def random_state(seed: int):
     return np.ascontiguousarray(pos), vel, omega, rad, cmass, bid, xw, rng
 
 
-def random_contacts(seed: int):
-    """``random_state(seed)`` with its neighbour list built and random pair and wall histories."""
-    pos, vel, omega, rad, cmass, bid, xw, rng = random_state(seed)
+def test_compute_forces_matches_naive():
+    pos, vel, omega, rad, cmass, bid, xw, rng = random_state(3)
     n = len(pos)
-    p = PARAMS
+    vw, dt = -0.04, 2.0e-6
     start = np.zeros(n + 1, np.int32)
     empty = (np.zeros(1, np.int32), np.zeros(0, np.int32), np.zeros(0), np.zeros(0), np.zeros(0))
-    nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt = kernels.build_neighbors(
-        pos, rad, bid, cmass, p["gamma_n"], p["gamma_t"], 0.3e-3, *empty, start, 16)
+    nl_j, nl_hist, nl_fn, nl_ft = kernels.build_neighbors(pos, rad, bid, 0.3e-3, *empty, start, 16)
     m = start[n]
     nl_hist[:m] = rng.normal(scale=1e-4, size=m)  # |k_t xi| up to ~ mu F_n: both regimes
     whist = rng.normal(scale=1e-4, size=(n, 3))
-    return (pos, vel, omega, rad, cmass, bid, xw, rng, start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt,
-            whist)
-
-
-def kernel_forces(pos, vel, omega, rad, cmass, bid, xw, vw, dt, start, nl_j, nl_hist, nl_dn, nl_dt, whist):
-    """``compute_forces`` on copies; returns (force, torque, nl_hist, nl_fn, nl_ft, whist, wfn, wft)."""
-    n = len(pos)
-    p = PARAMS
-    force = np.zeros((n, 2))
-    torque = np.zeros(n)
-    wh = whist.copy()
-    hist = nl_hist.copy()
-    nl_fn = np.zeros_like(hist)
-    nl_ft = np.zeros_like(hist)
-    wfn = np.zeros((n, 3))
-    wft = np.zeros((n, 3))
-    kernels.compute_forces(dt, p["kn"], p["kt"], p["mu"], p["mu_wall"], p["mu_floor"], p["mu_body"],
-                           n - int(np.sum(bid >= 0)), p["box_w"], xw, vw, pos, vel, omega, force, torque,
-                           rad, cmass * p["gamma_n"], cmass * p["gamma_t"], wh, wfn, wft, start, nl_j, hist,
-                           nl_fn, nl_ft, nl_dn, nl_dt, True)
-    return force, torque, hist, nl_fn, nl_ft, wh, wfn, wft
-
-
-def transcribed_forces(pos, vel, omega, rad, cmass, bid, xw, vw, dt, start, nl_j, nl_hist, whist):
-    """The kernel's force loop in plain Python, operation for operation, as it was before the
-    dashpot coefficients were stored per pair: ``m_eff = m_i m_j / (m_i + m_j)`` from the
-    masses per contact and ``m_eff gamma v`` grouped ``(m_eff gamma) v``. Python floats round
-    as the kernel's doubles do, so the results must agree bit for bit.
-    """
-    p = PARAMS
-    kn, kt, gn, gt = p["kn"], p["kt"], p["gamma_n"], p["gamma_t"]
-    n = len(pos)
-    ng = n - int(np.sum(bid >= 0))
-    force = [[0.0, 0.0] for _ in range(n)]
-    torque = [0.0] * n
-    hist = [float(h) for h in nl_hist]
-    nl_fn = [0.0] * len(hist)
-    nl_ft = [0.0] * len(hist)
-    wh = whist.tolist()
-    wfn = [[0.0] * 3 for _ in range(n)]
-    wft = [[0.0] * 3 for _ in range(n)]
-    box_w = p["box_w"]
-
-    def law(m_eff, mu, delta, vn, vt, xi_old):
-        fn = kn * delta - m_eff * gn * vn
-        fn = fn if fn > 0.0 else 0.0
-        xi = xi_old + vt * dt
-        damp = m_eff * gt * vt
-        ft = -(kt * xi + damp)
-        fmax = mu * fn
-        fs = fmax if ft > 0.0 else -fmax
-        xs = -(fs + damp) * (1.0 / kt)
-        slide = ft > fmax or ft < -fmax
-        return fn, (fs if slide else ft), (xs if slide else xi)
-
-    xr = xw + box_w
-    for i in range(n):
-        xi, zi = float(pos[i, 0]), float(pos[i, 1])
-        ri = float(rad[i])
-        vxi, vzi, wi = float(vel[i, 0]), float(vel[i, 1]), float(omega[i])
-        mi = float(cmass[i])
-        fxi = fzi = ti = 0.0
-        if xi - xw >= ri and xr - xi >= ri and zi >= ri:
-            wh[i] = [0.0, 0.0, 0.0]
-        else:
-            for w, (d, nx, nz) in enumerate(((xi - xw, 1.0, 0.0), (xr - xi, -1.0, 0.0), (zi, 0.0, 1.0))):
-                delta = ri - d
-                if delta <= 0.0:
-                    wh[i][w] = 0.0
-                    continue
-                vrx = vxi - vw
-                vn = vrx * nx + vzi * nz
-                vt = vzi * nx - vrx * nz - ri * wi
-                fn, ft, wh[i][w] = law(mi, p["mu_wall"] if w < 2 else p["mu_floor"], delta, vn, vt, wh[i][w])
-                wfn[i][w], wft[i][w] = fn, ft
-                fxi += fn * nx - ft * nz
-                fzi += fn * nz + ft * nx
-                ti -= ri * ft
-        for k in range(int(start[i]), int(start[i + 1])):
-            j = int(nl_j[k])
-            dx = xi - float(pos[j, 0])
-            dz = zi - float(pos[j, 1])
-            rj = float(rad[j])
-            rs = ri + rj
-            rsq = dx * dx + dz * dz
-            if rsq >= rs * rs:
-                hist[k] = 0.0
-                continue
-            r = math.sqrt(rsq)
-            rinv = 1.0 / r
-            nx, nz = dx * rinv, dz * rinv
-            delta = rs - r
-            vrx = vxi - float(vel[j, 0])
-            vrz = vzi - float(vel[j, 1])
-            vn = vrx * nx + vrz * nz
-            vt = vrz * nx - vrx * nz - (ri * wi + rj * float(omega[j]))
-            mj = float(cmass[j])
-            meff = mi * mj / (mi + mj)
-            fn, ft, hist[k] = law(meff, p["mu_body"] if j >= ng else p["mu"], delta, vn, vt, hist[k])
-            nl_fn[k], nl_ft[k] = fn, ft
-            fx = fn * nx - ft * nz
-            fz = fn * nz + ft * nx
-            fxi += fx
-            fzi += fz
-            ti -= ri * ft
-            force[j][0] -= fx
-            force[j][1] -= fz
-            torque[j] -= rj * ft
-        force[i][0] += fxi
-        force[i][1] += fzi
-        torque[i] += ti
-    return tuple(np.array(a) for a in (force, torque, hist, nl_fn, nl_ft, wh, wfn, wft))
-
-
-@pytest.mark.parametrize("seed", [3, 4])
-def test_compute_forces_bitwise_equals_per_contact_m_eff(seed):
-    """The dashpot coefficients stored per pair and per particle give the forces, torques,
-    histories and per-contact forces of ``m_eff`` computed per contact, to the last bit."""
-    (pos, vel, omega, rad, cmass, bid, xw, _, start, nl_j, nl_hist, _, _, nl_dn, nl_dt,
-     whist) = random_contacts(seed)
-    vw, dt = -0.04, 2.0e-6
-    got = kernel_forces(pos, vel, omega, rad, cmass, bid, xw, vw, dt, start, nl_j, nl_hist, nl_dn, nl_dt,
-                        whist)
-    want = transcribed_forces(pos, vel, omega, rad, cmass, bid, xw, vw, dt, start, nl_j, nl_hist, whist)
-    names = ("force", "torque", "nl_hist", "nl_fn", "nl_ft", "whist", "wfn", "wft")
-    for name, g, w in zip(names, got, want, strict=True):
-        assert g.shape == w.shape and g.tobytes() == w.tobytes(), name
-    assert np.count_nonzero(got[3]) >= 20 and np.count_nonzero(got[6]) >= 5  # pairs and walls in contact
-
-
-def test_stored_damping_is_m_eff_gamma():
-    """``build_neighbors`` stores ``(m_i m_j/(m_i + m_j)) gamma`` per pair, as ``pair_damping`` does."""
-    pos, _, _, _, cmass, _, _, _, start, nl_j, _, _, _, nl_dn, nl_dt, _ = random_contacts(3)
-    gn, gt = PARAMS["gamma_n"], PARAMS["gamma_t"]
-    ii = np.repeat(np.arange(len(pos)), np.diff(start))
-    m = int(start[-1])
-    mi, mj = cmass[ii], cmass[nl_j[:m]]
-    meff = mi * mj / (mi + mj)
-    assert (meff * gn).tobytes() == nl_dn[:m].tobytes() and (meff * gt).tobytes() == nl_dt[:m].tobytes()
-    assert not nl_dn[m:].any() and not nl_dt[m:].any()
-    dn, dt = kernels.pair_damping(start, nl_j, cmass, gn, gt)
-    assert dn.tobytes() == nl_dn.tobytes() and dt.tobytes() == nl_dt.tobytes()
-
-
-def test_compute_forces_matches_naive():
-    (pos, vel, omega, rad, cmass, bid, xw, _, start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt,
-     whist) = random_contacts(3)
-    n = len(pos)
-    m = start[n]
-    vw, dt = -0.04, 2.0e-6
     ii = np.repeat(np.arange(n), np.diff(start))
     hist = {(int(i), int(j)): float(h) for i, j, h in zip(ii, nl_j[:m], nl_hist[:m], strict=True)}
 
@@ -235,10 +79,10 @@ def test_compute_forces_matches_naive():
     wfn = np.zeros((n, 3))
     wft = np.zeros((n, 3))
     p = PARAMS
-    kernels.compute_forces(dt, p["kn"], p["kt"], p["mu"], p["mu_wall"],
+    kernels.compute_forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
                            p["mu_floor"], p["mu_body"], n - int(np.sum(bid >= 0)), p["box_w"], xw, vw,
-                           pos, vel, omega, force, torque, rad, cmass * p["gamma_n"], cmass * p["gamma_t"],
-                           wh, wfn, wft, start, nl_j, nl_hist, nl_fn, nl_ft, nl_dn, nl_dt, True)
+                           pos, vel, omega, force, torque, rad, cmass, wh, wfn, wft, start, nl_j, nl_hist,
+                           nl_fn, nl_ft, True)
     fscale = np.abs(f_ref).max()
     tscale = np.abs(t_ref).max()
     assert np.abs(force - f_ref).max() <= 1e-12 * fscale
@@ -278,7 +122,7 @@ def test_compute_forces_matches_naive():
 def test_tangential_force_kernel(xi_old, vt):
     """Coulomb truncation: |F_t| <= mu F_n, equality when sliding, spring holds the force."""
     kt, gt, mu, m_eff, fn, dt = 3.0e3, 20.0, 0.3, 2e-6, 0.1, 1e-5
-    ft, xi = kernels.tangential_force(kt, m_eff * gt, mu, fn, xi_old, vt, dt)
+    ft, xi = kernels.tangential_force(kt, gt, mu, m_eff, fn, xi_old, vt, dt)
     _, ft_ref, xi_ref = contact_force(1.0, kt, 0.0, gt, mu, m_eff, fn, np.array([0.0, 1.0]),
                                       np.array([-vt, 0.0]), xi_old, dt)
     assert ft == pytest.approx(ft_ref, rel=1e-13, abs=1e-300)

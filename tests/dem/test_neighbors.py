@@ -38,9 +38,7 @@ def kernel_pairs(pos, rad, body, skin, capacity=16, old=None):
     if old is None:
         old = (np.zeros(1, np.int32), np.zeros(0, np.int32), np.zeros(0), np.zeros(0), np.zeros(0))
     start = np.zeros(n + 1, np.int32)
-    cmass = np.ones(n)
-    nl_j, hist, fn, ft, _, _ = kernels.build_neighbors(pos, rad, body, cmass, 1.0, 0.1, skin, *old, start,
-                                                       capacity)
+    nl_j, hist, fn, ft = kernels.build_neighbors(pos, rad, body, skin, *old, start, capacity)
     m = start[n]
     ii = np.repeat(np.arange(n), np.diff(start))
     return start, nl_j[:m], hist[:m], fn[:m], ft[:m], ii

@@ -17,7 +17,7 @@ import dem
 from dem import observe as ob
 from dem.snapshot import _ARRAYS
 
-STATE = (*_ARRAYS, "nl_dn", "nl_dt")  # the list's dashpot coefficients: recomputed on loading
+STATE = (*_ARRAYS,)
 
 
 def shaking_bed_with_body(sim, preset):
@@ -31,7 +31,7 @@ def shaking_bed_with_body(sim, preset):
     return sim
 
 
-NL = ("nl_j", "nl_hist", "nl_fn", "nl_ft", "nl_dn", "nl_dt")
+NL = ("nl_j", "nl_hist", "nl_fn", "nl_ft")
 
 
 def assert_same_state(a, b, skip=()):
