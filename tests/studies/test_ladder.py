@@ -210,10 +210,11 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
     fast_family = ladder.bed_family(runs["fast-4s"])
     for name, r in runs.items():  # same family = fast's deposited beds (same geometry, re-settled or not)
-        same = r.preset.bed == dem.get_preset("fast").bed and name != "dt-25-dep"
+        same = r.preset.bed == dem.get_preset("fast").bed and name not in ("dt-25-dep", "fast-rest")
         assert (ladder.bed_family(r) == fast_family) == same, name
-    # a rung depositing its own beds of the same size is another family: its rows pair with nothing
+    # a rung depositing its own beds of the same size (or settling them on) is another family
     assert not ladder.shares_beds("dt-25-dep@1s", "dt-25-kept@1s")
+    assert not ladder.shares_beds("fast-rest@1s", "fast-1s@1s")
     # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
     rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
     cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
