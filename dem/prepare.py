@@ -23,7 +23,7 @@ import numpy as np
 from ._jit import njit
 from .body import RigidBody
 from .errors import SettlingTimeout
-from .params import BedParams, ContactParams, Preset, SolverParams
+from .params import BedParams, Preset
 from .simulation import Simulation
 
 
@@ -202,19 +202,16 @@ def transfer_history(src: Simulation, dst: Simulation) -> None:
 
 
 def resettle(src: Simulation, preset: Preset, keep_history: bool = True, progress: bool = False,
-             what: str = "re-settled bed", contact: ContactParams | None = None,
-             solver: SolverParams | None = None) -> Simulation:
+             what: str = "re-settled bed") -> Simulation:
     """A new simulation of ``src``'s grains settled under ``preset``'s contact law and step.
 
     ``keep_history=True`` carries the velocities, spins and tangential springs over
     (:func:`transfer_history`): only the law or the step changes. ``False`` starts from the
     positions and radii alone, at rest with every spring at zero: the bed loses the static
     friction it settled with and settles again, a second change of the bed.
-    ``contact``/``solver`` override the preset's.
     """
     n = src.n_grains
-    sim = Simulation(contact or preset.contact, preset.bed, solver or preset.solver, src.pos[:n],
-                     src.radius[:n])
+    sim = Simulation(preset.contact, preset.bed, preset.solver, src.pos[:n], src.radius[:n])
     if keep_history:
         transfer_history(src, sim)
     settle(sim, preset.bed_threshold, preset.settle_max_time, preset.settle_check_interval,

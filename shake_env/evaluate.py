@@ -454,8 +454,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         metrics["topple_time_s"] = float(toppled_at[0])
     rotation = {k: np.asarray(v) for k, v in rot.items()}
     if rotation:
-        ramp = p.shake.ramp_periods if sc.ramp_periods is None else sc.ramp_periods
-        rect = rectification.measure(rotation["t"], rotation["theta_deg"], sc.frequency, ramp)
+        rect = rectification.measure(rotation["t"], rotation["theta_deg"], sc.frequency, sc.ramp(p))
         if rect.n_periods:  # present only with a whole period after the ramp (like topple_time_s)
             metrics.update(rect.metrics())
     terms = reward.terms(metrics)

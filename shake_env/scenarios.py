@@ -187,13 +187,16 @@ class Scenario:
             return t, a
         raise ValueError(f"a {self.kind} scenario has no acceleration record")
 
+    def ramp(self, preset: dem.Preset) -> float:
+        """The sinusoid's smooth start under ``preset``, periods: ``ramp_periods``, else the preset's."""
+        return preset.shake.ramp_periods if self.ramp_periods is None else self.ramp_periods
+
     def wall_motion(self, preset: dem.Preset) -> dem.WallMotion:
         """The box motion of this (fixed) scenario under ``preset``."""
         self._require_fixed()
         if self.kind == "sinusoid":
-            ramp = preset.shake.ramp_periods if self.ramp_periods is None else self.ramp_periods
             shake = dem.ShakeParams(gamma=self.gamma, frequency=self.frequency,
-                                    duration=self.shake_duration(preset), ramp_periods=ramp)
+                                    duration=self.shake_duration(preset), ramp_periods=self.ramp(preset))
             return dem.Sinusoid.from_shake(shake)
         t, a = self.ground_acceleration(preset)
         t, x, _ = displacement_from_acceleration(t, a, pga=None if self.pga_g is None else self.pga_g * G)

@@ -413,6 +413,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     )
     row: dict[str, Any] = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir")}
     row["preset"] = preset.name
+    row["frequency"], row["ramp_periods"] = sc.frequency, sc.ramp(preset)  # read by the report
     row["design"] = design.describe()
     ckpt = None  # <out>/checkpoints/<eval_id with / as __>.ckpt, written every 2 minutes
     if task.get("series_dir"):

@@ -72,7 +72,9 @@ def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> d
     """``ratchet`` (|median net rotation per period|, deg) and ``rect_fraction`` up to time ``t``.
 
     From the series' rotation arrays where stored (:func:`shake_env.rectification.measure` on the
-    samples up to ``t``), else from the row's own metrics when ``t`` is its whole duration;
+    samples up to ``t``, with the row's ``frequency`` and ``ramp_periods``; rows stored before
+    those columns ran at 5 Hz with a one-period ramp), else from the row's own metrics when ``t``
+    is its whole duration;
     NaN where neither exists (rows stored before the measure) or no whole period after the ramp.
     """
     from shake_env import rectification

@@ -58,6 +58,8 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     # every row names the grains it started from
     digest = bed_digest(TINY, 0, bed_cache)
     assert digest.startswith("sha256:") and {r["bed_digest"] for r in rows} == {digest}
+    # and the drive its rectification is read against
+    assert {(r["frequency"], r["ramp_periods"]) for r in rows} == {(5.0, TINY.shake.ramp_periods)}
     man = json.loads((out / "ladder.json").read_text())
     assert set(man["runs"]) == {"long", "short"} and man["seeds"] == [0]
     assert man["planned"] == sorted(r["eval_id"] for r in rows)
