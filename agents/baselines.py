@@ -41,7 +41,7 @@ def grid_actions(budget: int, k: int, levels: int | None = None) -> tuple[int, l
 
 def run(config: StudyConfig, client=None) -> StudyResult:
     """Run or resume a random (``method="random"``) or grid (``"grid"``) study."""
-    k = action_dim()
+    k = action_dim(config.task, config.preset)
     with Study(config, client) as study:
         study.evaluate_references()
         if config.method == "random":
@@ -52,7 +52,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             ids = [f"grid-L{levels}-{j:05d}" for j in idx]
         else:
             raise ValueError(f"baselines.run handles methods random and grid, not {config.method!r}")
-        cands = [Candidate(cid, design_from_action(a, config.preset), a, config.method)
+        cands = [Candidate(cid, design_from_action(a, config.preset, config.task), a, config.method)
                  for cid, a in zip(ids, actions, strict=True)]
         study.record(study.evaluate(cands))
         return study.finish()

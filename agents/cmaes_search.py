@@ -29,7 +29,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
         warnings.filterwarnings("ignore", message="Could not import matplotlib.pyplot")
         import cma
 
-    k = action_dim()
+    k = action_dim(config.task, config.preset)
     with Study(config, client) as study:
         study.evaluate_references()
         # cma treats seed 0 as "seed from the clock", hence the + 1
@@ -41,7 +41,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
         while n < config.budget:
             X = es.ask()
             m = min(len(X), config.budget - n)
-            cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x, config.preset),
+            cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x, config.preset, config.task),
                                np.asarray(x, float), "cma") for i, x in enumerate(X[:m])]
             scores = study.evaluate(cands)
             study.record(scores)

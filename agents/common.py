@@ -1,9 +1,10 @@
 """Shared machinery of the design studies: configuration, results file, evaluation pool.
 
-A *study* proposes foundation designs (points of the env's action box [-1, 1]^k, mapped to
-:class:`shake_env.Design` by ``Design.from_action``), evaluates each *candidate* on one or more
-settled beds (``bed_seeds``) under one scenario and preset, and ranks them by a scalar loss
-(``-mean(reward)``) or by two objectives (``|final tilt|`` and final sink) for Pareto search.
+A *study* proposes foundation designs (points of its task's action box [-1, 1]^k, mapped to
+:class:`shake_env.Design` by the task env's mapping, :func:`agents.study.design_from_action`),
+evaluates each *candidate* on one or more settled beds (``bed_seeds``) under one scenario (or one
+drawn per bed) and preset, and ranks them by a scalar loss (``-mean(reward)``) or by two
+objectives (``|final tilt|`` and final sink) for Pareto search.
 
 Results file schema (``<out>/results.csv``, one row per finished simulation, appended and
 fsync'ed the moment it finishes; the header is the union of the keys seen, and is rewritten
@@ -21,7 +22,8 @@ column                 meaning
                        ``unstable-body-wall`` (the building tilted into a side wall),
                        ``SettlingTimeout`` or ``ValueError``
 ``action_<i>``         the candidate's action vector (empty for named designs)
-``sim_key``            the simulation's key but its bed: the built body, scenario and preset
+``sim_key``            the simulation's key but its bed: the built body, scenario (a drawn
+                       one's parameters included; reward weights do not change it) and preset
                        (:mod:`agents.bodies`); a candidate whose body already ran on a bed
                        reuses that row and stores none (rows without it: derived from
                        ``design_*``)
@@ -29,7 +31,17 @@ column                 meaning
                        name (``final_tilt_deg``, ``max_tilt_deg``, ``final_sink_mm``,
                        ``max_overlap_ratio``, ``wall_time_s``, ...), ``scenario``, ``seed``,
                        ``preset``, package version
-``reward``             the env's scalar reward for this simulation
+``reward``             the task's scalar reward for this simulation (``StudyConfig.task``: the
+                       material task's includes ``-reward_material``)
+``reward_<term>``      its non-negative terms ``tilt``, ``sink``, ``material`` (loss units)
+``loss_tilt_sink``     ``reward_tilt + reward_sink``: the loss without the material term
+``n_leg_particles``    lattice particles of the legs (the body's minus the main body's)
+``task``               the study's task id, e.g. ``shake_env/GivenBuilding-v0``
+``scenario_*``         the scenario run: ``scenario_kind``, and ``scenario_gamma`` /
+                       ``scenario_frequency_hz`` or ``scenario_pga_g`` /
+                       ``scenario_motion_seed``; a study of a scenario list (the robust task)
+                       adds ``scenario_draw`` (the list; bed s ran
+                       ``shake_env.tasks.draw_scenario(list, s)``)
 ``eval_wall_s``        wall seconds of the whole task in the worker (s)
 ``finished_at``        UTC ISO time the driver stored the row
 ``agents_version``     version of the ``shake-env`` distribution that ran the study

@@ -14,8 +14,13 @@ DEFAULT_OBJECTIVES = ("final_tilt_deg", "final_sink_mm")
 DEFAULT_BED_SEEDS = (0, 1, 2, 3)
 """Beds per design by default: 4 (the loss's bed-to-bed noise: docs/design-studies.md, "How many beds")."""
 #: Config fields that must match when a study folder is resumed (budget may grow).
-RESUME_KEYS = ("method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
+RESUME_KEYS = ("task", "method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
                "grid_levels", "racing", "racing_min_beds")
+DEFAULT_TASK = "shake_env/FoundationDesign-v0"
+"""The task of a study that names none (and of every study folder written before studies had tasks)."""
+LEGACY_DEFAULTS = {"task": DEFAULT_TASK}
+"""Identity fields a ``study.json`` written before they existed is read with: an old folder's task is
+``FoundationDesign-v0`` (so a study of another task cannot resume into it)."""
 RULES = ("none", "wilcoxon", "halving")
 """Racing rules over beds (:mod:`agents.racing`): none, Optuna's WilcoxonPruner, SuccessiveHalvingPruner."""
 
@@ -57,11 +62,19 @@ class StudyConfig:
 
     method: str = "cma"
     """optimiser: cma, tpe, gp, nsga2, random or grid"""
+    task: str = DEFAULT_TASK
+    """registered task (``shake_env.tasks.TASKS``, with or without ``shake_env/``); it decides the action
+    space searched (``agents.study.action_dim``/``design_from_action``), the reward weights the rows'
+    ``reward`` uses, and, when it fixes one (``GivenBuildingRobust-v0``), the scenario distribution;
+    stored as the full id"""
     preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
     """DEM preset passed to ``shake_env.evaluate`` (a name of ``shake_env.PRESETS``; default
     ``shake_env.DEFAULT_PRESET``, fast-dt25)"""
-    scenario: str = "study-gamma-1.0"
-    """named scenario of ``shake_env.SCENARIOS``"""
+    scenario: str | None = None
+    """named scenario of ``shake_env.SCENARIOS``, or a comma-separated list of them drawn per bed
+    (bed seed s runs every design under ``shake_env.tasks.draw_scenario(list, s)``: common random
+    numbers). None = the task's (its fixed list, e.g. ``study-gamma-range,kanai-tajimi-range``), else
+    ``study-gamma-1.0``; a scenario other than the one the task fixes is refused"""
     budget: int = 24
     """number of designs to evaluate (each on every bed seed); references not counted"""
     seed: int = 0
@@ -105,6 +118,18 @@ class StudyConfig:
         self.bed_seeds = tuple(int(s) for s in self.bed_seeds)
         self.objectives = tuple(self.objectives)
         import shake_env
+        from shake_env.tasks import get_task, task_scenarios
+
+        self.task = get_task(self.task).id  # unknown names are refused, listing the known ones
+        fixed = task_scenarios(self.task)
+        if self.scenario is None:
+            self.scenario = ",".join(fixed) if fixed else "study-gamma-1.0"
+        elif fixed is not None and tuple(self.scenario_names) != fixed:
+            raise ValueError(f"task {self.task} fixes the scenario {','.join(fixed)!r} (drawn per bed); "
+                             f"scenario={self.scenario!r} conflicts with it: leave scenario unset, or "
+                             "use a task that does not fix one (GivenBuilding-v0)")
+        for name in self.scenario_names:
+            shake_env.get_scenario(name)  # an unknown scenario is refused here, listing the known ones
 
         shake_env.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
         if self.budget < 1:
@@ -132,11 +157,36 @@ class StudyConfig:
             raise ValueError(f"grid_levels must be >= 2, got {self.grid_levels}")
 
     @property
+    def scenario_names(self) -> tuple[str, ...]:
+        """The scenario names of ``scenario`` (one, or the list drawn from per bed)."""
+        return tuple(x.strip() for x in str(self.scenario).split(",") if x.strip())
+
+    @property
+    def draws_scenario(self) -> bool:
+        """True for a list of scenarios: the evaluator draws each bed's with ``draw_scenario``.
+
+        (One name with ranges, e.g. ``study-gamma-range``, is resolved by ``shake_env.evaluate`` with
+        ``default_rng(bed seed)``, which is the same draw as ``draw_scenario([name], bed seed)``.)
+        """
+        return len(self.scenario_names) > 1
+
+    @property
+    def task_name(self) -> str:
+        """The task's id without the namespace, e.g. ``GivenBuilding-v0``."""
+        return self.task.split("/", 1)[-1]
+
+    @property
     def out_dir(self) -> Path:
-        """The study folder."""
+        """The study folder.
+
+        Default ``runs/<method>-<preset>-<scenario>-s<seed>``, with ``<task>-`` first for a task other
+        than FoundationDesign-v0.
+        """
         if self.out:
             return Path(self.out)
-        return Path("runs") / f"{self.method}-{self.preset}-{self.scenario}-s{self.seed}"
+        prefix = "" if self.task == DEFAULT_TASK else f"{self.task_name}-"
+        scen = str(self.scenario).replace(",", "+")
+        return Path("runs") / f"{prefix}{self.method}-{self.preset}-{scen}-s{self.seed}"
 
     def resume_dict(self) -> dict[str, Any]:
         """The fields that define the study's sequence of proposals (checked on resume)."""
@@ -147,6 +197,9 @@ class StudyConfig:
 def check_study_folder(out: Path, identity: dict[str, Any]) -> None:
     """Write ``study.json`` in a new folder, or check that an existing one describes the same study.
 
+    A field the old ``study.json`` lacks is compared with its :data:`LEGACY_DEFAULTS` value when it
+    has one (a folder without ``task`` is a ``FoundationDesign-v0`` study), and skipped otherwise.
+
     Raises:
         ValueError: the folder holds another study (naming the first field that differs).
     """
@@ -154,6 +207,8 @@ def check_study_folder(out: Path, identity: dict[str, Any]) -> None:
     path = out / "study.json"
     if path.exists():
         old = json.loads(path.read_text())
+        for key in LEGACY_DEFAULTS:
+            old.setdefault(key, LEGACY_DEFAULTS[key])
         for key, value in identity.items():
             if key in old and old[key] != value:
                 raise ValueError(

@@ -9,6 +9,7 @@ results file holds one row per simulation, under the candidate that first ran it
 from __future__ import annotations
 
 import datetime as _dt
+import json
 from collections.abc import Iterable, Sequence
 from typing import Any
 
@@ -19,7 +20,7 @@ from .config import StudyConfig, package_version
 from .pool import EvalPool, WorkerLost
 from .scoring import Candidate, Score
 from .store import ResultsStore
-from .worker import evaluate_task, lost_row
+from .worker import evaluate_task, lost_row, scenario_fields
 
 
 # --------------------------------------------------------------------------------------------
@@ -51,6 +52,10 @@ class Evaluator:
         self._bar = None
         self._bar_total = total
         self._desc = desc
+        self._draws: dict[int, tuple[Any, str]] = {}  # bed seed -> (drawn scenario, its sim_key text)
+        from shake_env.tasks import task_reward
+
+        self._reward = task_reward(config.task)  # the task's weights: the rows' reward is the task's
 
     @property
     def pool(self) -> EvalPool:
@@ -95,11 +100,41 @@ class Evaluator:
             return None
         return key, int(row["seed"])
 
+    def scenario(self, seed: int) -> tuple[Any, str]:
+        """(the scenario bed ``seed`` runs, its key text for :func:`~agents.bodies.sim_key`).
+
+        A study of one scenario runs it by name (key: the name, as before tasks). A list of scenarios
+        (``config.draws_scenario``, e.g. the robust task) runs on bed s the fixed scenario
+        ``shake_env.tasks.draw_scenario(list, s)`` (the same for every design: common random numbers),
+        keyed by the list and the drawn parameters (a drawn scenario changes the simulation).
+        """
+        c = self.config
+        if not c.draws_scenario:
+            return c.scenario, c.scenario
+        seed = int(seed)
+        if seed not in self._draws:
+            from shake_env.tasks import draw_scenario
+
+            sc = draw_scenario(c.scenario_names, seed)
+            params = {k: v for k, v in sc.to_dict().items() if k != "description"}
+            self._draws[seed] = sc, json.dumps({"draw": c.scenario, "params": params}, sort_keys=True)
+        return self._draws[seed]
+
+    def _key_parts(self, cand: Candidate, seed: int) -> tuple[Any, str, str]:
+        """(scenario, its key text, preset) of the candidate on bed ``seed``.
+
+        ``cand.extra`` may override the scenario (a name) and the preset, as :mod:`studies.campaign` does.
+        """
+        scenario, text = self.scenario(seed)
+        if "scenario" in cand.extra:
+            scenario = text = cand.extra["scenario"]
+        return scenario, str(text), cand.extra.get("preset", self.config.preset)
+
     def _sim_key(self, cand: Candidate, seed: int) -> tuple:
         """The key of the candidate's simulation on bed ``seed``: its body's, or its own ``eval_id``."""
-        task = self._task(cand, seed)
-        key = sim_key(cand.design, task["scenario"], task["preset"])
-        return (key, int(seed)) if key is not None else ("eval_id", task["eval_id"])
+        _, text, preset = self._key_parts(cand, seed)
+        key = sim_key(cand.design, text, preset)
+        return (key, int(seed)) if key is not None else ("eval_id", f"{cand.candidate_id}/s{seed}")
 
     def _stored(self, cand: Candidate, seed: int) -> dict[str, Any] | None:
         """The stored row of the candidate on bed ``seed``: its own, else its body's (None: not run)."""
@@ -108,13 +143,19 @@ class Evaluator:
 
     def _task(self, cand: Candidate, seed: int) -> dict[str, Any]:
         c = self.config
-        task = {"design": cand.design, "scenario": c.scenario, "seed": int(seed), "preset": c.preset,
-                "cache_dir": c.cache_dir, "eval_id": f"{cand.candidate_id}/s{seed}",
-                "candidate_id": cand.candidate_id, "method": cand.method}
+        scenario = self.scenario(seed)[0]
+        task = {"design": cand.design, "scenario": scenario, "seed": int(seed), "preset": c.preset,
+                "cache_dir": c.cache_dir, "reward_config": self._reward,
+                "eval_id": f"{cand.candidate_id}/s{seed}", "candidate_id": cand.candidate_id,
+                "method": cand.method, "task": c.task}
+        if c.draws_scenario:
+            task["scenario_draw"] = c.scenario
+            task.update(scenario_fields(scenario))
         if cand.action is not None:
             task.update({f"action_{i}": float(a) for i, a in enumerate(np.asarray(cand.action).ravel())})
         task.update(cand.extra)
-        key = sim_key(cand.design, task["scenario"], task["preset"])
+        _, text, preset = self._key_parts(cand, seed)
+        key = sim_key(cand.design, text, preset)
         if key is not None:
             task["sim_key"] = key
         return task

@@ -54,7 +54,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
     if config.method not in ("tpe", "gp", "nsga2"):
         raise ValueError(f"optuna_search.run handles methods tpe, gp and nsga2, not {config.method!r}")
     optuna.logging.set_verbosity(optuna.logging.WARNING)
-    k = action_dim()
+    k = action_dim(config.task, config.preset)
     dists = {f"a{i}": FloatDistribution(-1.0, 1.0) for i in range(k)}
     with Study(config, client) as study:
         study.evaluate_references()
@@ -75,7 +75,7 @@ def run(config: StudyConfig, client=None) -> StudyResult:
 
         def candidate(trial: optuna.trial.FrozenTrial | optuna.Trial) -> Candidate:
             a = np.array([trial.params[f"a{i}"] for i in range(k)], dtype=float)
-            design = design_from_action(a, config.preset)
+            design = design_from_action(a, config.preset, config.task)
             return Candidate(f"{config.method}-t{trial.number:04d}", design, a, config.method)
 
         def finished(t) -> bool:  # FAIL only ever comes from a failed simulation (see tell)

@@ -90,7 +90,15 @@ def _tracked_call(token: int, fn: Callable, args: tuple):  # pragma: no cover - 
     """Run ``fn(*args)`` in a pool worker after telling the driver which process runs ``token``."""
     if _STARTS is not None:
         _STARTS.put((token, os.getpid()))
-    return fn(*args)
+    try:
+        return fn(*args)
+    except (SystemExit, KeyboardInterrupt) as exc:
+        # a SIGTERM/SIGINT answered by the task (shake_env.checkpoint has written its checkpoint):
+        # end this worker as the signal asks. concurrent.futures would otherwise send the exception
+        # back and keep the process waiting for work, alive after its driver is gone. The pool
+        # sees a lost worker (resubmitted once: the evaluation resumes from its checkpoint).
+        code = exc.code if isinstance(exc, SystemExit) and isinstance(exc.code, int) else 130
+        os._exit(code)
 
 
 def _describe(fn: Callable, args: tuple) -> str:

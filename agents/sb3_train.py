@@ -1,4 +1,8 @@
-"""Stable-Baselines3 PPO and SAC on ``FoundationDesign-v0`` (one step = one design evaluation).
+"""Stable-Baselines3 PPO and SAC on a registered task (one step = one design evaluation).
+
+The task (``TrainConfig.task``, default ``FoundationDesign-v0``; :mod:`shake_env.tasks`) is
+``gym.make(task_id, preset=..., ...)``: its action space, reward and (for
+``GivenBuildingRobust-v0``) its scenario distribution are the env's.
 
 Every episode is one step long (``terminated=True``), so the settings differ from SB3's
 defaults (ECOSYSTEM.md section 4):
@@ -47,8 +51,10 @@ class TrainConfig:
     """ppo or sac"""
     preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
     """DEM preset of the environment"""
-    scenario: str = "study-gamma-1.0"
-    """scenario of the environment (a distribution makes the observation a context)"""
+    scenario: str | None = None
+    """scenario of the environment, or a comma-separated list drawn per episode (a distribution makes
+    the observation a context); None = the task's (its fixed list), else study-gamma-1.0; a scenario
+    other than the one the task fixes is refused"""
     total_timesteps: int = 64
     """simulations to train on (one per step)"""
     n_envs: int | None = None
@@ -75,8 +81,20 @@ class TrainConfig:
     """extra keyword arguments of gym.make"""
     progress: bool = True
     """tqdm progress bar"""
+    task: str = "shake_env/FoundationDesign-v0"
+    """registered task trained on (``shake_env.tasks.TASKS``, with or without ``shake_env/``), stored
+    as the full id"""
 
     def __post_init__(self) -> None:
+        from shake_env.tasks import get_task, task_scenarios
+
+        self.task = get_task(self.task).id
+        fixed = task_scenarios(self.task)
+        if self.scenario is None:
+            self.scenario = ",".join(fixed) if fixed else "study-gamma-1.0"
+        elif fixed is not None and tuple(self.scenario_names) != fixed:
+            raise ValueError(f"task {self.task} fixes the scenario {','.join(fixed)!r}; scenario="
+                             f"{self.scenario!r} conflicts with it: leave scenario unset")
         if self.algo not in ALGOS:
             raise ValueError(f"algo must be one of {', '.join(ALGOS)}, got {self.algo!r}")
         if self.total_timesteps < 1:
@@ -88,11 +106,29 @@ class TrainConfig:
         self.eval_seeds = tuple(int(s) for s in self.eval_seeds)
 
     @property
+    def scenario_names(self) -> tuple[str, ...]:
+        """The scenario names of ``scenario`` (one, or the list drawn from per episode)."""
+        return tuple(x.strip() for x in str(self.scenario).split(",") if x.strip())
+
+    @property
+    def env_scenario(self) -> str | list[str]:
+        """``scenario`` as ``gym.make`` takes it: a name, or the list."""
+        names = self.scenario_names
+        return names[0] if len(names) == 1 else list(names)
+
+    @property
     def out_dir(self) -> Path:
-        """The run folder."""
+        """The run folder.
+
+        Default ``runs/train-<algo>-<preset>-<scenario>-s<seed>``, with the task's name first for a
+        task other than FoundationDesign-v0.
+        """
         if self.out:
             return Path(self.out)
-        return Path("runs") / f"train-{self.algo}-{self.preset}-{self.scenario}-s{self.seed}"
+        name = self.task.split("/", 1)[-1]
+        prefix = "" if name == "FoundationDesign-v0" else f"{name}-"
+        scen = str(self.scenario).replace(",", "+")
+        return Path("runs") / f"{prefix}train-{self.algo}-{self.preset}-{scen}-s{self.seed}"
 
     @property
     def envs(self) -> int:
@@ -100,26 +136,26 @@ class TrainConfig:
         return self.n_envs or os.cpu_count() or 1
 
 
-def _make_env(env_kwargs: dict[str, Any]):
-    """Environment factory run inside each (spawned) worker."""
+def _make_env(env_kwargs: dict[str, Any], env_id: str = "shake_env/FoundationDesign-v0"):
+    """Environment factory run inside each (spawned) worker: ``gym.make(env_id, **env_kwargs)``."""
     limit_threads()
     import gymnasium as gym
 
-    import shake_env  # registers the env
+    import shake_env  # noqa: F401 - registers the tasks
 
-    return gym.make(shake_env.ENV_ID, **env_kwargs)
+    return gym.make(env_id, **env_kwargs)
 
 
 def make_vec_env(config: TrainConfig):
     """The vectorised training environment (VecMonitor over Subproc/DummyVecEnv), seeded."""
     from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv, VecMonitor
 
-    kw = {"preset": config.preset, "scenario": config.scenario, **config.env_kwargs}
+    kw = {"preset": config.preset, "scenario": config.env_scenario, **config.env_kwargs}
     if config.cache_dir is not None:
         kw.setdefault("cache_dir", config.cache_dir)
     # a design the preset cannot simulate is a penalty for the learner, not a crash
     kw.setdefault("on_unstable", "penalize")
-    fns = [functools.partial(_make_env, kw) for _ in range(config.envs)]
+    fns = [functools.partial(_make_env, kw, config.task) for _ in range(config.envs)]
     venv = SubprocVecEnv(fns, start_method="spawn") if config.envs > 1 else DummyVecEnv(fns)
     venv.seed(config.seed)
     return VecMonitor(venv)
@@ -222,10 +258,15 @@ def load_model(path: str | os.PathLike, algo: str | None = None):
 
 
 def policy_action(model, config: TrainConfig, seed: int = 0) -> np.ndarray:
-    """The learned deterministic action for the observation ``reset(seed=seed)`` gives."""
-    env = _make_env({"preset": config.preset, "scenario": config.scenario, **config.env_kwargs})
+    """The learned deterministic action for the observation of bed ``seed``.
+
+    The observation is ``reset(seed=seed, options={"bed_seed": seed})``'s: for a scenario list, the
+    context of ``shake_env.tasks.draw_scenario(list, seed)``, the scenario a study runs on bed ``seed``.
+    """
+    env = _make_env({"preset": config.preset, "scenario": config.env_scenario, **config.env_kwargs},
+                    config.task)
     try:
-        obs, _ = env.reset(seed=seed)
+        obs, _ = env.reset(seed=seed, options={"bed_seed": int(seed)})
         action, _ = model.predict(obs, deterministic=True)
     finally:
         env.close()
@@ -233,21 +274,27 @@ def policy_action(model, config: TrainConfig, seed: int = 0) -> np.ndarray:
 
 
 def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> StudyResult:
-    """Evaluate the learned design on ``config.eval_seeds`` next to No-ring and Ring."""
+    """Evaluate the learned design on ``config.eval_seeds`` next to No-ring and Ring.
+
+    The design is the policy's action for the first eval bed's observation (:func:`policy_action`),
+    run on every eval bed; with a scenario list each bed runs its own draw. The per-bed evaluation of a
+    contextual policy (each bed's observation, its own action) is :mod:`studies.bench`'s learning curve.
+    """
     action = policy_action(model, config, seed=config.eval_seeds[0])
-    scfg = StudyConfig(method=f"{config.algo}-policy", preset=config.preset, scenario=config.scenario,
+    scfg = StudyConfig(method=f"{config.algo}-policy", task=config.task, preset=config.preset,
+                       scenario=config.scenario,
                        budget=1, seed=config.seed, bed_seeds=config.eval_seeds, workers=workers,
                        out=str(config.out_dir / "eval"), cache_dir=config.cache_dir,
                        progress=config.progress, plots=False, top=1)
     with Study(scfg, identity={"policy_action": [float(a) for a in action]}) as study:
         study.evaluate_references()
-        design = design_from_action(action, config.preset)
+        design = design_from_action(action, config.preset, config.task)
         cand = Candidate(f"{config.algo}-policy", design, action, f"{config.algo}-policy")
         study.record(study.evaluator.evaluate([cand]))
         return study.finish()
 
 
-TRAIN_IDENTITY = ("algo", "preset", "scenario", "seed", "n_steps", "batch_size", "n_epochs",
+TRAIN_IDENTITY = ("task", "algo", "preset", "scenario", "seed", "n_steps", "batch_size", "n_epochs",
                   "learning_starts", "learning_rate", "env_kwargs")
 
 
@@ -282,6 +329,10 @@ def train(config: TrainConfig):
         if remaining > 0:
             model.learn(total_timesteps=remaining, callback=_ResultsCallback(store, config, ckpt, buffer),
                         reset_num_timesteps=False)
+            # the checkpoint of the last rollout predates its update: a larger budget resumes from this
+            model.save(ckpt)
+            if config.algo == "sac":
+                model.save_replay_buffer(buffer)
     finally:
         venv.close()
     save_model(model, out / "model.zip", config)

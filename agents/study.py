@@ -2,12 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterable, Sequence
 from typing import Any
 
 import numpy as np
 
-from .config import StudyConfig, check_study_folder
+from .config import DEFAULT_TASK, StudyConfig, check_study_folder
 from .evaluator import Evaluator
 from .pool import EvalPool
 from .racing import Race
@@ -19,22 +20,33 @@ from .store import ResultsStore
 # --------------------------------------------------------------------------------------------
 # design space
 # --------------------------------------------------------------------------------------------
-def action_dim() -> int:
-    """Dimension k of the design action box [-1, 1]^k (from ``Design.to_action``)."""
-    from shake_env import Design
+@functools.lru_cache(maxsize=64)
+def _mapping(task: str, preset: str | None):
+    from shake_env import ActionSpace
+    from shake_env.tasks import get_task, task_mapping
 
-    return int(np.asarray(Design.no_ring().to_action()).size)
+    t = get_task(task)
+    if preset is None and t.kwargs.get("action_space_kind", "full") == "full":
+        return ActionSpace.for_preset(None)  # no preset: the design module's default ranges, as before
+    return task_mapping(t, preset)
 
 
-def design_from_action(action: Sequence[float], preset: str | None = None):
-    """``Design.from_action`` of the action clipped to [-1, 1] (optimisers may step outside).
+def action_dim(task: str = DEFAULT_TASK, preset: str | None = None) -> int:
+    """Dimension k of the task's action box [-1, 1]^k (the env's mapping for its ``action_space_kind``).
 
-    The action space is the env's default for ``preset`` (``ActionSpace.for_preset``).
+    5 for ``FoundationDesign-v0`` (aspect ratio and legs), 4 for the given-building tasks (legs only).
     """
-    from shake_env import ActionSpace, Design
+    return int(_mapping(task, preset).dim)
 
+
+def design_from_action(action: Sequence[float], preset: str | None = None, task: str = DEFAULT_TASK):
+    """The design of ``action`` (clipped to [-1, 1]: optimisers may step outside) under ``task``.
+
+    The mapping is the task's env's for ``preset`` (``env.mapping``: ``ActionSpace.for_preset(preset)``
+    for ``FoundationDesign-v0``, :class:`shake_env.GivenBuildingSpace` for the given-building tasks).
+    """
     a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-    return Design.from_action(a.astype(np.float32), ActionSpace.for_preset(preset))
+    return _mapping(task, preset).to_design(a.astype(np.float32))
 
 
 def reference_candidates() -> list[Candidate]:

@@ -45,17 +45,42 @@ def failure_label(exc: Exception) -> str:
     return type(exc).__name__
 
 
+def scenario_fields(scenario: Any) -> dict[str, Any]:
+    """The ``scenario_*`` columns of a fixed scenario, as ``Result.to_dict()`` writes them.
+
+    Kind, and Gamma and frequency (Hz) for a sinusoid, PGA (g) and record seed otherwise; {} for a name.
+    """
+    if not hasattr(scenario, "kind"):
+        return {}
+    out: dict[str, Any] = {"scenario_kind": scenario.kind}
+    if scenario.kind == "sinusoid":
+        out.update(scenario_gamma=scenario.gamma, scenario_frequency_hz=scenario.frequency)
+    else:
+        out.update(scenario_pga_g=scenario.pga_g, scenario_motion_seed=scenario.motion_seed)
+    return out
+
+
+def leg_particles(design: Any) -> int | None:
+    """Lattice particles of the design's legs (its particles minus the main body's), None if unknown."""
+    try:
+        return int(design.n_particles - design.n_columns * design.n_body_rows)
+    except (AttributeError, TypeError, ValueError):
+        return None
+
+
 def _finish_row(row: dict[str, Any], task: dict[str, Any]) -> dict[str, Any]:
     """Add the task's scenario, seed, preset and bookkeeping keys (``task`` without the design)."""
     for key in ("scenario", "seed", "preset"):
-        row.setdefault(key, task[key])
+        value = task[key]
+        row.setdefault(key, getattr(value, "name", value))  # a drawn Scenario is stored by its name
     row.update({k: v for k, v in task.items() if k not in ("scenario", "seed", "preset")})
     return row
 
 
 def lost_row(task: dict[str, Any], exc: WorkerLost) -> dict[str, Any]:
     """The failed results row of an :func:`evaluate_task` task whose worker died twice (driver side)."""
-    task = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir", "recorder")}
+    drop = ("cache_dir", "series_dir", "recorder", "reward_config")
+    task = {k: v for k, v in task.items() if k not in drop}
     row = design_fields(task.pop("design"))
     row.update(exc.row_fields(), reward=None)
     row = _finish_row(row, task)
@@ -67,13 +92,17 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one simulation (worker side) and return its results row.
 
     Args:
-        task: ``design`` (a ``shake_env.Design``), ``scenario``, ``seed``, ``preset``,
-            ``cache_dir``, optionally ``series_dir`` (save h(t), theta(t) there with
+        task: ``design`` (a ``shake_env.Design``), ``scenario`` (a name, or a fixed
+            ``shake_env.Scenario`` drawn by the driver), ``seed``, ``preset``, ``cache_dir``,
+            optionally ``reward_config`` (a ``shake_env.RewardConfig``: the task's reward weights;
+            default the env's), ``series_dir`` (save h(t), theta(t) there with
             ``shake_env.series.save_series``), and bookkeeping keys copied into the row
-            (``eval_id``, ...).
+            (``eval_id``, ``task``, ...).
 
     Returns:
-        ``Result.to_dict()`` plus ``reward``, ``status``, ``eval_wall_s``, ``host``, ``pid``;
+        ``Result.to_dict()`` plus ``reward`` (under ``reward_config``), ``loss_tilt_sink`` (the
+        tilt and sink terms, loss units, without the material term), ``n_leg_particles``,
+        ``status``, ``eval_wall_s``, ``host``, ``pid``;
         a simulation the engine refuses (``shake_env.DemError``: unstable, settling timeout; or a
         ``ValueError`` for an invalid design) gives ``status="failed"`` and the error text;
         any other exception (a bug, a broken install) propagates and stops the study. A worker
@@ -87,14 +116,20 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     design = task.pop("design")
     kw = {"cache_dir": task.pop("cache_dir", None)}
     series_dir = task.pop("series_dir", None)
+    reward_config = task.pop("reward_config", None)
     if task.pop("recorder", None) is not None:  # pragma: no cover - recorders stay in the driver
         raise ValueError("recorders cannot be shipped to workers")
     try:
-        res = shake_env.evaluate(design, task["scenario"], seed=task["seed"], preset=task["preset"], **kw)
+        res = shake_env.evaluate(design, task["scenario"], seed=task["seed"], preset=task["preset"],
+                                 reward=reward_config, **kw)
         row = _flatten(res.to_dict())
         row["reward"] = float(res.reward)
-        for name, value in dict(getattr(res, "reward_terms", {}) or {}).items():
+        terms = dict(getattr(res, "reward_terms", {}) or {})
+        for name, value in terms.items():
             row.setdefault(f"reward_{name}", value)
+        if "tilt" in terms and "sink" in terms:
+            row["loss_tilt_sink"] = float(terms["tilt"] + terms["sink"])
+        row["n_leg_particles"] = leg_particles(design)
         row["status"] = "ok"
         row["error"] = None
         if series_dir is not None:  # h(t), theta(t) for shake_env.plots (series/<series_id>.npz)
@@ -104,7 +139,7 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     except (shake_env.DemError, ValueError) as exc:  # the engine refused the run: the row says why
         row = design_fields(design)
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:500], reward=None,
-                   failure=failure_label(exc))
+                   failure=failure_label(exc), n_leg_particles=leg_particles(design))
     row = _finish_row(row, task)
     row["eval_wall_s"] = time.perf_counter() - t0
     row["host"] = socket.gethostname()

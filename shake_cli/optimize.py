@@ -1,5 +1,8 @@
 """``shake-env optimize``: a resumable design study (CMA-ES, TPE, NSGA-II, random, grid).
 
+``--task`` picks the registered task (docs/tasks.md): its action space, reward and, for the robust
+task, its scenario distribution (one draw per bed seed, common to every design).
+
 Every finished simulation is appended at once to ``<out>/results.csv``; running the same
 command again resumes the study and skips what is done. At the end it prints the best designs
 next to No-ring and Ring (same scenario, same bed seeds) and writes ``summary.md``,
@@ -19,8 +22,14 @@ def add_common(p: argparse.ArgumentParser) -> None:
     """Options shared by ``optimize`` and ``train``."""
     p.add_argument("--preset", default=DEFAULT_PRESET,
                    help="DEM preset, a name of dem.PRESETS (default fast-dt25)")
-    p.add_argument("--scenario", default="study-gamma-1.0",
-                   help="named scenario (default study-gamma-1.0: sinusoid, Gamma = 1, 5 Hz)")
+    p.add_argument("--task", default="FoundationDesign-v0",
+                   help="registered task (shake_env.tasks; with or without shake_env/): FoundationDesign-v0 "
+                        "(default: aspect ratio and legs), GivenBuilding-v0 (legs under the study's "
+                        "building), GivenBuildingMaterial-v0 (the same, legs' material costs), "
+                        "GivenBuildingRobust-v0 (the same, shaking drawn per bed / episode)")
+    p.add_argument("--scenario", default=None,
+                   help="named scenario, or a comma list drawn per bed (default: the task's; "
+                        "study-gamma-1.0, sinusoid Gamma = 1 at 5 Hz, when it fixes none)")
     p.add_argument("--workers", type=int, default=None,
                    help="parallel simulations (spawn processes; default: CPU count; 0 = in-process)")
     p.add_argument("--seed", type=int, default=0, help="seed of the optimiser / agent (default 0)")
@@ -71,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from agents import StudyConfig, run_study
 
     try:
-        config = StudyConfig(method=args.method, preset=args.preset, scenario=args.scenario,
+        config = StudyConfig(method=args.method, task=args.task, preset=args.preset, scenario=args.scenario,
                              budget=args.budget, seed=args.seed, bed_seeds=args.bed_seeds,
                              racing=args.racing, racing_min_beds=args.racing_min_beds,
                              workers=args.workers, scheduler=args.scheduler, out=args.out,
@@ -87,7 +96,8 @@ def run(args: argparse.Namespace) -> int:
         print("\nshake-env optimize: interrupted; every finished simulation is in the results file, "
               "run the same command again to resume", file=sys.stderr)
         return 130
-    print(f"\n{config.method} on {config.scenario} (preset {config.preset}), {len(result.scores)} designs "
+    print(f"\n{config.method} on {config.task_name}, {config.scenario} (preset {config.preset}), "
+          f"{len(result.scores)} designs "
           f"x {len(config.bed_seeds)} beds; loss = -mean reward\n")
     print(result.table)
     if result.racing:

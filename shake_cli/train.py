@@ -1,4 +1,6 @@
-"""``shake-env train``: Stable-Baselines3 PPO or SAC on ``FoundationDesign-v0``.
+"""``shake-env train``: Stable-Baselines3 PPO or SAC on a registered task (``--task``).
+
+The task defaults to ``FoundationDesign-v0``; the env is ``gym.make`` of the task id.
 
 Each step is one design evaluation. Every episode is appended to ``<out>/results.csv``; the
 model is saved to ``<out>/model.zip`` and the learned design is evaluated next to No-ring and
@@ -18,7 +20,7 @@ from .optimize import add_common
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Create the ``train`` sub-command."""
     p = subparsers.add_parser(
-        "train", help="train an SB3 agent (ppo, sac) on FoundationDesign-v0",
+        "train", help="train an SB3 agent (ppo, sac) on a task (default FoundationDesign-v0)",
         description="One-step episodes: the agent proposes a design (action in [-1, 1]^k), the "
                     "env simulates it and rewards little tilt and sinking.")
     p.add_argument("--algo", required=True, choices=["ppo", "sac"])
@@ -46,7 +48,7 @@ def run(args: argparse.Namespace) -> int:
     try:
         n_envs = None if args.workers is None else max(1, args.workers)
         env_kwargs = {"bed_seeds": list(args.bed_seeds)} if args.bed_seeds is not None else {}
-        config = TrainConfig(algo=args.algo, preset=args.preset, scenario=args.scenario,
+        config = TrainConfig(algo=args.algo, task=args.task, preset=args.preset, scenario=args.scenario,
                              total_timesteps=args.timesteps, n_envs=n_envs, seed=args.seed,
                              out=args.out, cache_dir=args.cache_dir, learning_rate=args.learning_rate,
                              n_steps=args.n_steps, batch_size=args.batch_size,

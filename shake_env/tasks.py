@@ -38,6 +38,7 @@ from dataclasses import dataclass
 from typing import Any
 
 import gymnasium as gym
+import numpy as np
 
 ENTRY_POINT = "shake_env.env:FoundationDesignEnv"
 NAMESPACE = "shake_env"
@@ -92,3 +93,88 @@ def register() -> None:
         for env_id in (task.id, task.name):
             if env_id not in gym.registry:
                 gym.register(id=env_id, entry_point=ENTRY_POINT, kwargs=copy.deepcopy(dict(task.kwargs)))
+
+
+# --------------------------------------------------------------------------------------------
+# the tasks as the study machinery sees them (agents.config.StudyConfig.task)
+# --------------------------------------------------------------------------------------------
+REWARD_KWARGS = ("w_tilt", "w_sink", "w_material", "theta_ref_deg", "h_ref_mm", "n_ref")
+"""The :class:`shake_env.env.FoundationDesignEnv` arguments that make its :class:`RewardConfig`."""
+
+
+def get_task(name: str | Task) -> Task:
+    """The registered task ``name``, with or without the ``shake_env/`` namespace.
+
+    Raises:
+        ValueError: an unknown name, listing the known ones.
+    """
+    if isinstance(name, Task):
+        return name
+    key = name if isinstance(name, str) and name.startswith(f"{NAMESPACE}/") else f"{NAMESPACE}/{name}"
+    if key not in TASKS:
+        raise ValueError(f"unknown task {name!r}; known tasks: "
+                         f"{', '.join(t.name for t in TASKS.values())} (with or without '{NAMESPACE}/')")
+    return TASKS[key]
+
+
+def task_scenarios(task: str | Task) -> tuple[str, ...] | None:
+    """The scenario names a task fixes (``GivenBuildingRobust-v0``: :data:`ROBUST_SCENARIOS`), else None."""
+    sc = get_task(task).kwargs.get("scenario")
+    if sc is None:
+        return None
+    return (sc,) if isinstance(sc, str) else tuple(sc)
+
+
+def task_reward(task: str | Task):
+    """The task's :class:`shake_env.reward.RewardConfig` (``GivenBuildingMaterial-v0``: ``w_material=5``)."""
+    from .reward import RewardConfig
+
+    kw = get_task(task).kwargs
+    return RewardConfig(**{k: kw[k] for k in REWARD_KWARGS if k in kw})
+
+
+def task_mapping(task: str | Task, preset: str | None = None):
+    """The action mapping of a task's env under ``preset``: ``env.mapping``.
+
+    An ``ActionSpace`` for ``action_space_kind="full"``, a ``GivenBuildingSpace`` for
+    "given-building". Built by constructing the env with the task's kwargs and ``preset`` (no bed is loaded).
+    """
+    from .env import FoundationDesignEnv
+    from .evaluate import DEFAULT_PRESET
+
+    kw = {k: v for k, v in get_task(task).kwargs.items() if k not in ("scenario", *REWARD_KWARGS)}
+    return FoundationDesignEnv(preset=preset or DEFAULT_PRESET, **kw).mapping
+
+
+def draw_scenario(scenarios, seed: int):
+    """The fixed scenario drawn for episode seed ``seed`` from ``scenarios``: common random numbers.
+
+    Exactly the draw of ``FoundationDesignEnv(scenario=scenarios).reset(seed=seed,
+    options={"bed_seed": b})`` for any bed ``b``, and of ``reset(seed=seed)`` on an env with a
+    single bed (``bed_seeds=[b]``: drawing one of one bed consumes no random number): the env's
+    generator is ``gymnasium.utils.seeding.np_random(seed)``, which picks the scenario
+    (``integers(len(scenarios))``, uniform) and then resolves its ranges
+    (:meth:`shake_env.scenarios.Scenario.resolve`: Gamma, density ratio, PGA, record seed). An env
+    drawing among several beds draws the bed in between, so its draw differs. A study draws for bed
+    ``s`` the scenario ``draw_scenario(scenarios, s)``: the same for every design on that bed.
+
+    Args:
+        scenarios: a scenario name, a :class:`Scenario`, or a sequence of them.
+        seed: the episode seed (>= 0); studies use the bed seed.
+
+    Returns:
+        The drawn fixed :class:`shake_env.scenarios.Scenario` (its name is the drawn distribution's).
+    """
+    from gymnasium.utils import seeding
+
+    from .scenarios import Scenario, get_scenario
+
+    choices = [scenarios] if isinstance(scenarios, str | Scenario) else list(scenarios)
+    if not choices:
+        raise ValueError("scenarios must name at least one scenario")
+    bases = [get_scenario(s) for s in choices]
+    if isinstance(seed, bool) or not isinstance(seed, int | np.integer) or seed < 0:
+        raise ValueError(f"seed = {seed!r} must be an integer >= 0")
+    rng, _ = seeding.np_random(int(seed))
+    base = bases[int(rng.integers(len(bases)))]
+    return base.resolve(rng)

@@ -19,7 +19,18 @@ stiffness ``kn-1.2e5``,        k_n = 1.2e5 N/m and ``strict``'s 4e6 N/m on ``fas
           ``strict``           re-settled (:func:`shake_env.bed_cache.bed_base`)
 time step ``dt-25``,           dt = t_c/25 and t_c/20 instead of t_c/50 (a speed trade, checked
           ``dt-20``            here against the base), on ``fast``'s beds re-settled
-corner    ``corner``           the study's bed x literal mass x 8 s at ``fast``'s stiffness
+prepar-   ``fast-wiped``,      how the bed was prepared, at ``fast``'s contacts and step unless
+ation     ``fast-kept``,       named: re-settled with its contact history wiped or kept,
+          ``fast-rest(-4s)``,  settled on to rest (:data:`REST_KE_PER_GRAIN`), and the
+          ``dt-25-kept``,      re-settled rungs (t_c/25, k_n = 1.2e5) with history kept, or
+          ``kn-1.2e5-kept``,   t_c/25 on beds it deposits itself
+          ``dt-25-dep``
+stiff-    ``fast-kept-8s``,    ``strict``'s k_n shaken 8 s and the study's own contacts (``paper``)
+ness over ``strict-8s``,       on the study's bed shaken 2 s, each against ``fast``'s contacts on
+time      ``spec-kept-2s``,    beds prepared the same way (re-settled, history kept)
+          ``paper-2s``
+corner    ``corner``,          the study's bed x literal mass x 8 s at ``fast``'s stiffness;
+          ``corner-rest``      the same on beds settled on to rest
 ========  ===================  ==========================================================
 
 Every evaluation is ``shake_env.evaluate`` with ``topple_deg`` = :data:`STOP_TILT_DEG`: a
@@ -201,6 +212,11 @@ def _coarser(name: str, steps_per_contact: int, history: str | None) -> Any:
                         **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
 
 
+REST_KE_PER_GRAIN = 1e-12
+"""Kinetic energy per grain (J) at which a bed counts as *at rest* in the ``-rest`` runs:
+``fast-rest``'s 1e-9 J over 1000 grains (``fast`` stops settling at 1e-7 J, 100x more)."""
+
+
 def runs() -> dict[str, Run]:
     """Every run of the ladder, by name (cheapest and most decisive first)."""
     import dem
@@ -210,7 +226,10 @@ def runs() -> dict[str, Run]:
     fast = dem.get_preset("fast")
     kn_kept = dem.get_preset("fast-kn1.2e5")  # its beds: fast's, re-settled with their history
     box20 = _with_bed("ladder-box20", _bed(2200, 0.20, 0.15))
-    spec = _with_bed("ladder-spec", dem.get_preset("paper").bed)
+    paper = dem.get_preset("paper")
+    spec = _with_bed("ladder-spec", paper.bed)
+    fast_rest = fast.replace(name="ladder-fast-rest", bed_ke_threshold=REST_KE_PER_GRAIN * fast.bed.n_grains)
+    fast_kept = fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT})
     out = [
         Run("fast-4s", "time", fast, 4.0, note="fast, literal mass; read at 1, 2, 4 s (the base is @1s)"),
         Run(
@@ -240,10 +259,9 @@ def runs() -> dict[str, Run]:
         Run("fast-wiped", "preparation",
             fast.replace(name="ladder-fast-wiped", extra={BED_FROM: fast, BED_HISTORY: WIPED}), 1.0,
             note="fast on its own beds re-settled with their history wiped: the preparation alone"),
-        Run("fast-kept", "preparation",
-            fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT}), 1.0,
+        Run("fast-kept", "preparation", fast_kept, 1.0,
             note="fast on its own beds re-settled with their history kept: the re-settle alone"),
-        Run("fast-rest", "preparation", fast.replace(name="ladder-fast-rest", bed_ke_threshold=1e-9), 1.0,
+        Run("fast-rest", "preparation", fast_rest, 1.0,
             note="fast on its own beds settled on to 1e-9 J in the same run (fast's stop at 1e-7 J, "
                  "then ~0.1 s more): the bed's age alone (other grain positions: Welch)"),
         Run("dt-25-kept", "preparation", _coarser("ladder-dt25-kept", 25, KEPT), 1.0,
@@ -271,6 +289,27 @@ def runs() -> dict[str, Run]:
             note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled, history wiped",
         ),
         Run("corner", "corner", spec, 8.0, note="the study's bed x literal mass x 8 s at kn = 1.2e4"),
+        # the stiff rungs over the study's time, on beds prepared the same way (history kept)
+        Run("fast-kept-8s", "stiffness over time", fast_kept, 8.0,
+            note="fast-kept shaken 8 s: the base of strict-8s, prepared the same way"),
+        Run("strict-8s", "stiffness over time", _stiffer("ladder-strict-kept", 4e6, 0.10, KEPT), 8.0,
+            note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled with history kept, 8 s"),
+        Run("spec-kept-2s", "stiffness over time",
+            spec.replace(name="ladder-spec-kept", extra={**spec.extra, BED_FROM: spec, BED_HISTORY: KEPT}),
+            2.0,
+            note="the study's bed at fast's kn, re-settled with history kept, 2 s: the base of paper-2s"),
+        Run("paper-2s", "stiffness over time",
+            paper.replace(name="ladder-paper-kept", extra={**paper.extra, BED_FROM: spec, BED_HISTORY: KEPT}),
+            2.0, note="the study's contacts and step (kn = 1.2e7 N/m, the paper preset) on the study's bed "
+                      "re-settled with history kept, 2 s (hours per evaluation)"),
+        Run("fast-rest-4s", "preparation", fast_rest, 4.0,
+            note="fast-rest shaken 4 s: whether its rectification contrast lasts (its first second is "
+                 "fast-rest); against fast-4s (Welch)"),
+        Run("corner-rest", "corner",
+            spec.replace(name="ladder-spec-rest", bed_ke_threshold=REST_KE_PER_GRAIN * spec.bed.n_grains),
+            8.0,
+            note="the corner on its beds settled on to rest (fast-rest's kinetic energy per grain): "
+                 "the candidate setting of the preparation axis at the study's scale and time"),
     ]
     return {r.name: r for r in out}
 
@@ -298,6 +337,13 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("fast-1s@1s", "fast-wiped@1s"),
     ("fast-1s@1s", "fast-kept@1s"),
     ("fast-rest@1s", "fast-1s@1s"),
+    ("fast-rest-4s@4s", "fast-4s@4s"),
+    ("corner-rest@8s", "corner@8s"),
+    # stiffness over the study's time, each against a base prepared the same way
+    ("strict-8s@1s", "fast-kept-8s@1s"),
+    ("strict-8s@4s", "fast-kept-8s@4s"),
+    ("strict-8s@8s", "fast-kept-8s@8s"),
+    ("paper-2s@2s", "spec-kept-2s@2s"),
     ("fast-kept@1s", "dt-25-kept@1s"),
     ("dt-25-kept@1s", "dt-25@1s"),
     ("kn-1.2e5-kept@1s", "kn-1.2e5@1s"),
@@ -550,8 +596,11 @@ def run_ladder(
     designs: dict[str, Any] | None = None,
     stop_tilt_deg: float = STOP_TILT_DEG,
     run_table: dict[str, Run] | None = None,
+    desc: str = "fidelity ladder",
 ) -> dict[str, int]:
     """Run (or resume) the ladder's evaluations into ``out``; returns counts.
+
+    ``desc`` labels the progress bar (the screen runs through here too).
 
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
     once, so an interrupt loses only the evaluations in flight.
@@ -576,7 +625,7 @@ def run_ladder(
     if progress:
         from tqdm.auto import tqdm
 
-        bar = tqdm(total=n_total, initial=counts["skipped"], desc="fidelity ladder", unit="eval")
+        bar = tqdm(total=n_total, initial=counts["skipped"], desc=desc, unit="eval")
     with EvalPool(workers, scheduler) as pool:
         pending = [pool.submit(run_task, t) for t in todo]
         while pending:

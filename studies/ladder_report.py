@@ -68,6 +68,14 @@ def loss(abs_tilt_deg: float, sink_mm: float) -> float:
     )
 
 
+def _stored_or(row: dict[str, Any], key: str, default: float) -> float:
+    """``row[key]`` as a float, or ``default`` where the row has no value (a column added later)."""
+    v = row.get(key)
+    if v is None or v == "" or (isinstance(v, float) and math.isnan(v)):
+        return default
+    return float(v)
+
+
 def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> dict[str, float]:
     """``ratchet`` (|median net rotation per period|, deg) and ``rect_fraction`` up to time ``t``.
 
@@ -83,11 +91,9 @@ def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> d
     nan = {"ratchet": math.nan, "rect_fraction": math.nan}
     if rot is not None and len(rot.get("t", ())) > 1:
         keep = rot["t"] <= t + 1e-9
-        ramp = row.get("ramp_periods")
-        ramp = 1.0 if ramp is None or (isinstance(ramp, float) and math.isnan(ramp)) else float(ramp)
+        ramp, freq = (_stored_or(row, "ramp_periods", 1.0), _stored_or(row, "frequency", 5.0))
         try:
-            r = rectification.measure(rot["t"][keep], rot["theta_deg"][keep],
-                                      float(row.get("frequency", 5.0)), ramp)
+            r = rectification.measure(rot["t"][keep], rot["theta_deg"][keep], freq, ramp)
         except ValueError:
             return nan
         return {"ratchet": abs(r.rate_deg_per_period), "rect_fraction": r.fraction}

@@ -209,7 +209,7 @@ def run_screen(out: str | Path = "results/screen", trajectories: int = 10, seeds
         names = names[: max_trajectories * (len(FACTORS) + 1)]
     designs = {d: Design.reference(d) for d in DESIGNS}
     return run_ladder(names, gammas=(1.0,), seeds=seeds, out=out, workers=workers, cache_dir=cache_dir,
-                      progress=progress, designs=designs, run_table=table)
+                      progress=progress, designs=designs, run_table=table, desc="screen")
 
 
 # ------------------------------------------------------------------------------ analysis

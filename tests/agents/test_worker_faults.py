@@ -160,3 +160,30 @@ def test_study_goes_on_after_worker_faults(tmp_path, monkeypatch, capfd):
     err = capfd.readouterr().err
     assert len(_lines(err, "during kill-once/s0; retrying it once")) == 1, err
     assert len(_lines(err, "during kill-always/s0 again; recorded as failed")) == 1, err
+
+
+def _signalled(marker: str, x: int) -> int:
+    """Answer a SIGTERM the way a checkpointing evaluation does (``SystemExit(143)``) on the first attempt."""
+    path = Path(marker)
+    if not path.exists():
+        path.write_text(str(os.getpid()))
+        raise SystemExit(143)
+    return x
+
+
+def test_a_worker_that_answers_a_signal_exits_and_its_evaluation_is_resumed(tmp_path):
+    """SystemExit from a task ends its worker process (not sent back as a result); the pool resubmits it."""
+    marker = tmp_path / "m"
+    with EvalPool(workers=1) as pool:
+        fut = pool.submit(_signalled, str(marker), 5)
+        assert _collect(pool, [fut]) == [5]
+    first = int(marker.read_text())
+    deadline = time.time() + 10
+    while time.time() < deadline:
+        try:
+            os.kill(first, 0)
+        except ProcessLookupError:
+            break
+        time.sleep(0.1)
+    else:
+        pytest.fail(f"the worker {first} that answered the signal is still alive")

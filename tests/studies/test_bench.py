@@ -43,3 +43,55 @@ def test_bench_refuses_overlapping_beds_and_unknown_methods(capsys):
         BenchConfig(methods=("nsga2",))
     assert main(["--methods", "sgd"]) == 2
     assert "studies.bench: error: methods" in capsys.readouterr().err
+
+
+def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, monkeypatch):
+    # the bench's task logic on stand-in simulations (tests/study_helpers.py): no DEM, a few seconds
+    import json as _json
+
+    from study_helpers import fake_simulations
+
+    from shake_env.tasks import ROBUST_SCENARIOS, draw_scenario
+    from studies.task_report import tasks_report
+
+    calls = fake_simulations(monkeypatch)
+    common = {"preset": "tiny", "methods": ("cma",), "racing": ("none",), "budget": 2, "popsize": 2,
+              "bed_seeds": (0, 1), "held_out": (7, 8, 9), "workers": 0, "cache_dir": bed_cache,
+              "progress": False}
+    mat = run(BenchConfig(task="GivenBuildingMaterial-v0", pareto_budget=4, out=str(tmp_path / "m"),
+                          **common))
+    prow = {r["point"]: r for r in mat["pareto"]}
+    assert {"No-ring", "Ring"} <= set(prow) and len(prow) > 2
+    assert prow["Ring"]["n_leg_particles"] == 24 and prow["No-ring"]["n_leg_particles"] == 0
+    front = [r for k, r in prow.items() if k not in ("No-ring", "Ring")]
+    for a in front:  # no front point dominates another on the search beds
+        assert not any(b is not a and b["search_tilt_sink"] <= a["search_tilt_sink"]
+                       and b["n_leg_particles"] <= a["n_leg_particles"] for b in front)
+    assert "leg particles" in mat["pareto_table"] and "Pareto front" in mat["markdown"].read_text()
+    held = ResultsStore(tmp_path / "m" / "held-out" / "results.csv").rows
+    assert all(r["reward"] == pytest.approx(-r["loss_tilt_sink"] - r["reward_material"]) for r in held)
+
+    rob_cfg = BenchConfig(task="GivenBuildingRobust-v0", ppo_episodes=4, curve_every=2, ppo_n_steps=2,
+                          out=str(tmp_path / "r"), **common)
+    rob = run(rob_cfg)
+    assert [r["episodes"] for r in rob["curve"]] == [2, 4]
+    assert all(r["vs_cma_verdict"] in ("better", "worse", "not resolved") for r in rob["curve"])
+    assert rob["figure"].stat().st_size > 0 and "PPO - CMA-ES" in rob["curve_table"]
+    held = ResultsStore(tmp_path / "r" / "held-out" / "results.csv").rows
+    ppo = [r for r in held if r["candidate_id"].startswith("ppo-e")]
+    assert len(ppo) == 2 * 3
+    for r in held:  # every held-out simulation ran its bed's draw, the policy's too
+        d = draw_scenario(ROBUST_SCENARIOS, int(r["seed"]))
+        assert r["scenario_kind"] == d.kind and r["scenario"] == d.name
+    n_calls = len(calls)
+    again = run(rob_cfg)  # resumed: nothing trained or simulated again
+    assert len(calls) == n_calls and again["curve"] == rob["curve"]
+
+    docs = tmp_path / "tasks.md"
+    docs.write_text("# x\n\n<!-- reference-scores:begin (python -m studies.bench --tasks-report writes this "
+                    "part) -->\nold\n<!-- reference-scores:end -->\ntail\n")
+    tasks_report(tmp_path, docs)
+    text = docs.read_text()
+    assert "\nold\n" not in text and text.endswith("tail\n") and "### GivenBuilding-v0\n\nNot run" in text
+    assert "### GivenBuildingRobust-v0\n\nFrom `r`" in text and "learning_curve.png" in text
+    assert "cannot resolve" in text and _json.loads((tmp_path / "r" / "bench.json").read_text())["wall"]

@@ -217,6 +217,23 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     # a rung depositing its own beds of the same size (or settling them on) is another family
     assert not ladder.shares_beds("dt-25-dep@1s", "dt-25-kept@1s")
     assert not ladder.shares_beds("fast-rest@1s", "fast-1s@1s")
+    assert not ladder.shares_beds("corner-rest@8s", "corner@8s")
+    # "at rest" is the same kinetic energy per grain on both beds
+    rest = {n: ladder.runs()[n].preset for n in ("fast-rest", "corner-rest")}
+    per_grain = {n: p.bed_ke_threshold / p.bed.n_grains for n, p in rest.items()}
+    assert per_grain["fast-rest"] == pytest.approx(per_grain["corner-rest"], rel=1e-12)
+    assert rest["corner-rest"].bed.n_grains == dem.get_preset("paper").bed.n_grains
+    # the stiff rungs over time: history kept, paired with a base prepared the same way
+    from shake_env.bed_cache import bed_history
+
+    for rich, cheap in (("strict-8s", "fast-kept-8s"), ("paper-2s", "spec-kept-2s")):
+        assert bed_history(runs[rich].preset) == bed_history(runs[cheap].preset) == "kept"
+        assert ladder.shares_beds(f"{rich}@1s", f"{cheap}@1s")
+        assert runs[rich].duration == runs[cheap].duration
+    assert runs["strict-8s"].preset.contact == dem.get_preset("strict").contact
+    assert runs["paper-2s"].preset.contact == dem.get_preset("paper").contact
+    assert runs["paper-2s"].preset.solver.dt == dem.get_preset("paper").solver.dt
+    assert runs["fast-kept-8s"].preset == runs["fast-kept"].preset  # its first second is fast-kept
     # the same numbers, paired and unpaired: the unpaired interval is Welch's over all beds
     rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
     cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
@@ -367,3 +384,17 @@ def test_the_check_preset_physics_is_the_stiffness_rung_on_wiped_beds():
     assert bed_key(preset.replace(name=rung.name)) != bed_key(rung)  # other preparation, other beds
     assert preset.contact.kn == 10 * dem.get_preset("fast").contact.kn
     assert default_aspect_ratio_range("fast-kn1.2e5") == default_aspect_ratio_range("fast")
+
+
+def test_rectification_reads_rows_stored_before_the_drive_columns():
+    """A row stored before the drive columns (empty ``frequency``, ``ramp_periods``) reads 5 Hz, 1 period."""
+    f = 5.0
+    t = np.arange(0, 2.0 + 1e-9, 1 / (40 * f))
+    theta = 2.0 * np.floor(t * f) + 5.0 * np.sin(2 * np.pi * f * t)  # a 2 deg step per period
+    rot = {"t": t, "theta_deg": theta}
+    new = {"frequency": 5.0, "ramp_periods": 1.0, "duration": 2.0}
+    old = {"frequency": None, "ramp_periods": None, "duration": 2.0}
+    a, b = lr.rectification_at(new, {"rotation": rot}, 2.0), lr.rectification_at(old, {"rotation": rot}, 2.0)
+    assert a == b and a["ratchet"] == pytest.approx(2.0, abs=0.2)
+    other = lr.rectification_at({**new, "frequency": 2.5}, {"rotation": rot}, 2.0)
+    assert other != a  # the stored frequency is read when there is one
