@@ -147,7 +147,8 @@ class Evaluator:
         task = {"design": cand.design, "scenario": scenario, "seed": int(seed), "preset": c.preset,
                 "cache_dir": c.cache_dir, "reward_config": self._reward,
                 "eval_id": f"{cand.candidate_id}/s{seed}", "candidate_id": cand.candidate_id,
-                "method": cand.method, "task": c.task}
+                "method": cand.method, "task": c.task,
+                "checkpoint_dir": str((c.out_dir / "checkpoints").resolve())}
         if c.draws_scenario:
             task["scenario_draw"] = c.scenario
             task.update(scenario_fields(scenario))

@@ -247,7 +247,7 @@ def finish_study(config: StudyConfig, out: Path, results_path: Path, scores: lis
     front_idx = pareto_front([s.objective_values(objectives) for s in distinct])
     pareto = sorted((summary(distinct[i]) for i in front_idx), key=lambda d: d[objectives[0]])
     refs = [add_intervals(s.summary(objectives), s, references) for s in references]
-    title = f"{c.method} on {c.scenario}, preset {c.preset}, bed seeds {list(c.bed_seeds)}"
+    title = f"{c.method} on {c.task_name}, {c.scenario}, preset {c.preset}, bed seeds {list(c.bed_seeds)}"
     table = results_table(best, refs, objectives)
     n_fail = sum(not s.ok for s in scores)
     n_same = len(scores) - len(distinct)

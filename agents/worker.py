@@ -6,6 +6,8 @@ import dataclasses
 import os
 import socket
 import time
+import warnings
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -79,13 +81,17 @@ def _finish_row(row: dict[str, Any], task: dict[str, Any]) -> dict[str, Any]:
 
 def lost_row(task: dict[str, Any], exc: WorkerLost) -> dict[str, Any]:
     """The failed results row of an :func:`evaluate_task` task whose worker died twice (driver side)."""
-    drop = ("cache_dir", "series_dir", "recorder", "reward_config")
+    drop = ("cache_dir", "series_dir", "checkpoint_dir", "recorder", "reward_config")
     task = {k: v for k, v in task.items() if k not in drop}
     row = design_fields(task.pop("design"))
     row.update(exc.row_fields(), reward=None)
     row = _finish_row(row, task)
     row.update(eval_wall_s=None, host=None, pid=exc.pid)
     return row
+
+
+CHECKPOINT_EVERY = 120.0
+"""Wall-clock seconds between an evaluation's checkpoints in a study (``checkpoint_dir``)."""
 
 
 def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
@@ -96,8 +102,11 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
             ``shake_env.Scenario`` drawn by the driver), ``seed``, ``preset``, ``cache_dir``,
             optionally ``reward_config`` (a ``shake_env.RewardConfig``: the task's reward weights;
             default the env's), ``series_dir`` (save h(t), theta(t) there with
-            ``shake_env.series.save_series``), and bookkeeping keys copied into the row
-            (``eval_id``, ``task``, ...).
+            ``shake_env.series.save_series``), ``checkpoint_dir`` (checkpoint the shaking to
+            ``<checkpoint_dir>/<eval_id with / as __>.ckpt`` every :data:`CHECKPOINT_EVERY` s and
+            on SIGTERM/SIGINT, and resume from a checkpoint found there: a long evaluation
+            survives a stopped study; one left by other inputs or another engine is dropped with a
+            warning), and bookkeeping keys copied into the row (``eval_id``, ``task``, ...).
 
     Returns:
         ``Result.to_dict()`` plus ``reward`` (under ``reward_config``), ``loss_tilt_sink`` (the
@@ -111,17 +120,30 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     """
     t0 = time.perf_counter()
     import shake_env
+    from shake_env.checkpoint import CheckpointMismatch
 
     task = dict(task)
     design = task.pop("design")
     kw = {"cache_dir": task.pop("cache_dir", None)}
     series_dir = task.pop("series_dir", None)
     reward_config = task.pop("reward_config", None)
+    ckpt_dir = task.pop("checkpoint_dir", None)
+    if ckpt_dir is not None:
+        kw.update(checkpoint=Path(ckpt_dir) / f"{str(task['eval_id']).replace('/', '__')}.ckpt",
+                  checkpoint_every=CHECKPOINT_EVERY)
     if task.pop("recorder", None) is not None:  # pragma: no cover - recorders stay in the driver
         raise ValueError("recorders cannot be shipped to workers")
     try:
-        res = shake_env.evaluate(design, task["scenario"], seed=task["seed"], preset=task["preset"],
-                                 reward=reward_config, **kw)
+        def run():
+            return shake_env.evaluate(design, task["scenario"], seed=task["seed"], preset=task["preset"],
+                                      reward=reward_config, **kw)
+
+        try:
+            res = run()
+        except CheckpointMismatch as exc:  # left by another engine or other inputs: start over
+            warnings.warn(f"{exc}; starting over", RuntimeWarning, stacklevel=1)
+            Path(kw["checkpoint"]).unlink(missing_ok=True)
+            res = run()
         row = _flatten(res.to_dict())
         row["reward"] = float(res.reward)
         terms = dict(getattr(res, "reward_terms", {}) or {})
