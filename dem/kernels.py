@@ -36,6 +36,23 @@ UNSTABLE_NAN = 2
 
 MAX_CELLS_PER_AXIS = 4096
 
+COMPACT_MIN_PARTICLES = 3000
+"""Beds of at least this many particles run the compacted pair loop (:func:`compute_forces_compact`).
+
+Whether a listed pair touches is a branch whose outcomes follow the list's pattern: on a
+small bed the branch predictor learns the pattern from step to step and the one-pass loop
+(:func:`compute_forces`) is the faster; on a large shaken bed the pattern exceeds what it
+can hold, the branch is mispredicted, and testing every pair branch-free first, then running
+the contact law on the touching ones, is the faster. The threshold lies between the ``fast``
+preset's bed and the standard benchmark bed, past the sizes where the compacted loop lost
+even on quiet beds (docs/benchmarks.md). Both loops give bitwise the same results.
+"""
+
+
+def compact_pairs(n_particles: int) -> bool:
+    """Whether a bed of ``n_particles`` (grains and body members) runs the compacted pair loop."""
+    return n_particles >= COMPACT_MIN_PARTICLES
+
 
 # --------------------------------------------------------------------------------------------
 # Contact law
@@ -226,6 +243,10 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
     the observers; :func:`run_steps` stores them on its last step only (the stores cost ~15 %
     of the force pass and nothing in the dynamics reads them).
 
+    The pair loop branches on whether each listed pair touches; :func:`compute_forces_compact`
+    is the same pass with the pair loop in two parts, for beds where that branch is
+    mispredicted (:func:`compact_pairs`).
+
     Returns:
         (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
     """
@@ -335,6 +356,149 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
 
 
 @njit
+def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
+                           pos, vel, omega, force, torque, radius, cmass,
+                           whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
+    """:func:`compute_forces` with the pair loop in two parts: bitwise the same results.
+
+    Per particle, a branch-free pass tests every listed pair and compacts the touching ones
+    into small buffers (clearing the others' histories), then the contact law runs on
+    those, in list order, with the same arithmetic. Faster where whether a listed pair
+    touches is a branch the predictor loses (large beds, :func:`compact_pairs`).
+
+    Returns:
+        (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
+    """
+    n = pos.shape[0]
+    for i in range(n):
+        force[i, 0] = 0.0
+        force[i, 1] = 0.0
+        torque[i] = 0.0
+    max_ovr = 0.0
+    arg = -1
+    xr = xw + box_w
+    # buffers of the compacted loop: a particle has fewer than n listed partners (only the
+    # entries written are ever touched)
+    ck = np.empty(n, np.int64)
+    cj = np.empty(n, np.uint64)
+    cdx = np.empty(n)
+    cdz = np.empty(n)
+    crsq = np.empty(n)
+    for i in range(n):
+        xi = pos[i, 0]
+        zi = pos[i, 1]
+        ri = radius[i]
+        vxi = vel[i, 0]
+        vzi = vel[i, 1]
+        wi = omega[i]
+        mi = cmass[i]
+        fxi = 0.0
+        fzi = 0.0
+        ti = 0.0
+        # walls: 0 left (n = +x), 1 right (n = -x), 2 floor (n = +z)
+        if xi - xw >= ri and xr - xi >= ri and zi >= ri:
+            whist[i, 0] = 0.0
+            whist[i, 1] = 0.0
+            whist[i, 2] = 0.0
+        else:
+            for w in range(3):
+                if w == 0:
+                    d = xi - xw
+                    nx = 1.0
+                    nz = 0.0
+                elif w == 1:
+                    d = xr - xi
+                    nx = -1.0
+                    nz = 0.0
+                else:
+                    d = zi
+                    nx = 0.0
+                    nz = 1.0
+                delta = ri - d
+                if delta <= 0.0:
+                    whist[i, w] = 0.0
+                    continue
+                if delta > max_ovr * ri:
+                    max_ovr = delta / ri
+                    arg = i
+                vrx = vxi - vw
+                vn = vrx * nx + vzi * nz
+                vt = vzi * nx - vrx * nz - ri * wi
+                fn = normal_force(kn, gn, mi, delta, vn)
+                ft, xi_t = tangential_force(kt, gt, mu_w if w < 2 else mu_f, mi, fn, whist[i, w], vt,
+                                            dt_hist)
+                whist[i, w] = xi_t
+                if store:
+                    wfn[i, w] = fn
+                    wft[i, w] = ft
+                fxi += fn * nx - ft * nz
+                fzi += fn * nz + ft * nx
+                ti -= ri * ft
+        # pass 1, branch-free: the distance test of every listed pair; the touching ones
+        # are compacted into the buffers, the others' histories cleared
+        m = 0
+        for k in range(nl_start[i], nl_start[i + 1]):
+            j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
+            dx = xi - pos[j, 0]
+            dz = zi - pos[j, 1]
+            rs = ri + radius[j]
+            rsq = dx * dx + dz * dz
+            touch = rsq < rs * rs
+            hk = nl_hist[k]
+            nl_hist[k] = hk if touch else 0.0
+            ck[m] = k
+            cj[m] = j
+            cdx[m] = dx
+            cdz[m] = dz
+            crsq[m] = rsq
+            m += np.int64(touch)
+        # pass 2: the contact law on the touching pairs, in list order
+        for q in range(m):
+            k = ck[q]
+            j = cj[q]
+            dx = cdx[q]
+            dz = cdz[q]
+            rsq = crsq[q]
+            rj = radius[j]
+            rs = ri + rj
+            r = math.sqrt(rsq)
+            rinv = 1.0 / r
+            nx = dx * rinv
+            nz = dz * rinv
+            delta = rs - r
+            rmin = ri if ri < rj else rj
+            if delta > max_ovr * rmin:
+                max_ovr = delta / rmin
+                arg = i
+            vrx = vxi - vel[j, 0]
+            vrz = vzi - vel[j, 1]
+            vn = vrx * nx + vrz * nz
+            vt = vrz * nx - vrx * nz - (ri * wi + rj * omega[j])
+            mj = cmass[j]
+            meff = mi * mj / (mi + mj)
+            fn = normal_force(kn, gn, meff, delta, vn)
+            # j > i (half list) and bodies follow the grains: j >= ng iff the pair has a body member
+            ft, xi_t = tangential_force(kt, gt, mu_b if nl_j[k] >= ng else mu, meff, fn, nl_hist[k],
+                                        vt, dt_hist)
+            nl_hist[k] = xi_t
+            if store:
+                nl_fn[k] = fn
+                nl_ft[k] = ft
+            fx = fn * nx - ft * nz
+            fz = fn * nz + ft * nx
+            fxi += fx
+            fzi += fz
+            ti -= ri * ft
+            force[j, 0] -= fx
+            force[j, 1] -= fz
+            torque[j] -= rj * ft
+        force[i, 0] += fxi
+        force[i, 1] += fzi
+        torque[i] += ti
+    return max_ovr, arg
+
+
+@njit
 def body_sums(ng, pos, force, torque, body, bpos, bforce, btorque):
     """Net force and torque about each body's centre of mass from its members (N, N m).
 
@@ -384,13 +548,14 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
               wall_x, wall_v, ng,
               pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
               bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
-              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref):
+              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref, compact):
     """Advance ``n_steps`` steps of velocity Verlet (kick-drift-kick) for grains and bodies.
 
     Per step: ``v += dt/2 (F/m + g)``, ``omega += dt/2 tau/I``; ``x += dt v`` (bodies:
     ``X += dt V``, ``theta += dt Omega``, members placed rigidly); walls moved to
     ``wall_x[k]``; Verlet list rebuilt if any particle moved more than skin/2; forces at the
     new positions; second half kick. Forces on entry must be those of the entry state.
+    ``compact`` chooses the force pass: :func:`compute_forces_compact` or :func:`compute_forces`.
 
     Returns:
         (status, steps_done, particle, value, max_overlap, n_rebuilds, nl_j, nl_hist, nl_fn, nl_ft)
@@ -466,11 +631,18 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
                 nl_j.shape[0])
             xref[:, :] = pos
             rebuilds += 1
-        ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
-                                  wall_v[step],
-                                  pos, vel, omega, force, torque, radius, cmass,
-                                  whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
-                                  step == n_steps - 1)
+        if compact:
+            ovr, arg = compute_forces_compact(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w,
+                                              wall_x[step], wall_v[step],
+                                              pos, vel, omega, force, torque, radius, cmass,
+                                              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
+                                              step == n_steps - 1)
+        else:
+            ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
+                                      wall_v[step],
+                                      pos, vel, omega, force, torque, radius, cmass,
+                                      whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
+                                      step == n_steps - 1)
         if ovr > max_seen:
             max_seen = ovr
         if ovr > max_ovr_allowed:

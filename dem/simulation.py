@@ -223,12 +223,13 @@ class Simulation:
         self.xref = self.pos.copy()
         xw, vw = self.wall_state()
         c = self.contact
-        kernels.compute_forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu,
-                               c.body_mu, self.n_grains, self.bed.box_width, xw, vw, self.pos, self.vel,
-                               self.omega, self.force, self.torque, self.radius, self.cmass,
-                               self.whist,
-                               self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
-                               self.nl_fn, self.nl_ft, True)
+        forces = kernels.compute_forces_compact if kernels.compact_pairs(n) else kernels.compute_forces
+        forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu,
+               c.body_mu, self.n_grains, self.bed.box_width, xw, vw, self.pos, self.vel,
+               self.omega, self.force, self.torque, self.radius, self.cmass,
+               self.whist,
+               self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
+               self.nl_fn, self.nl_ft, True)
         if self.bodies:
             kernels.body_sums(self.n_grains, self.pos, self.force, self.torque, self.body,
                               self.bpos, self.bforce, self.btorque)
@@ -341,7 +342,7 @@ class Simulation:
             self.offs, self.bpos, self.bvel, self.bang, self.bomg, 1.0 / np.maximum(self.bmass, 1e-300),
             1.0 / np.maximum(self.binertia, 1e-300), self.bforce, self.btorque, self.whist,
             self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft,
-            self.xref)
+            self.xref, kernels.compact_pairs(self.n_particles))
         status, done, particle, value, max_ovr, rebuilds = out[:6]
         self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft = out[6:]
         self.max_overlap_seen = max(self.max_overlap_seen, max_ovr)

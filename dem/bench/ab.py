@@ -5,13 +5,16 @@ Sub-commands:
 - ``bench [A] [B]``: ``python -m dem.bench --no-eval --no-profile --steps N`` run alternately in
   each revision (order A B, B A, ... so drifts in the machine's load cancel), best of
   ``--rounds`` each; prints both grain-steps/s and their ratio B/A. ``--peer`` then runs
-  ``--peer lammps`` once in each.
+  ``--peer lammps`` once in each. ``--preset NAME`` times a preset's bed instead of the
+  standard one (sub-command ``throughput`` run in each revision).
 - ``check [A] [B]``: :func:`trace` run in each revision, then ``compare``: whether a change is
   bitwise neutral.
 - ``trace OUT.npz``: a short deterministic run of the engine importable here (the ``tiny`` bed
   prepared, a rigid body dropped onto it, shaken abruptly, with neighbour-list rebuilds,
   chunked callbacks and a continuation from a snapshot), its final states saved.
 - ``compare A.npz B.npz``: every array of two traces, bit for bit.
+- ``throughput PRESET``: :func:`throughput` with the engine importable here: the shaken steps
+  of ``dem.bench`` on a preset's bed (``fast``: the 1000-grain bed).
 
 A revision is a git revision (a ``git worktree`` of it is made under a temporary folder and
 removed at the end) or ``WORKTREE``, the working tree of this checkout (the defaults: A =
@@ -123,6 +126,29 @@ def compare(a: str | os.PathLike, b: str | os.PathLike) -> bool:
     return not bad
 
 
+def throughput(preset_name: str, n_steps: int, cache: Path, skip: float = 0.2) -> float:
+    """Time ``n_steps`` shaken steps of a preset's bed on the ``dem`` importable here; grain-steps/s.
+
+    The bed is the preset's settled bed with the No-ring intruder (as ``dem.bench`` makes the
+    standard one, through :mod:`dem.bench.beds`, cached per engine), shaken with the preset's
+    drive for ``skip`` s past the ramp, then timed after compilation; prints the throughput
+    line ``bench`` reads.
+    """
+    import dem
+    from dem.bench.beds import shaken_standard
+    from dem.bench.timing import time_steps, warm_up
+
+    print(f"[throughput] dem from {dem.__file__}", flush=True)
+    preset = dem.get_preset(preset_name)
+    warm_up(preset)
+    sim = shaken_standard(preset, 0, cache, skip)
+    tp = time_steps(sim, n_steps)
+    print(f"  throughput: {preset_name} bed, {n_steps} shaken steps in {tp.wall:.2f} s: "
+          f"{tp.grain_steps_per_s:.3e} grain-steps/s ({sim.n_grains} grains, {sim.n_particles} particles; "
+          f"{tp.rebuilds} rebuilds)  [{tp.load}]", flush=True)
+    return tp.grain_steps_per_s
+
+
 # ------------------------------------------------------------------------------ revisions
 class Trees:
     """The source trees of the revisions, made as ``git worktree``s on demand and removed on exit."""
@@ -187,6 +213,11 @@ def bench(a: argparse.Namespace) -> int:
     args = ["-m", "dem.bench", "--no-eval", "--no-profile", "--cache", str(a.cache)]
     args += ["--quick"] if a.quick else []
     args += ["--steps", str(a.steps)] if a.steps else ([] if a.quick else ["--steps", "20000"])
+    if a.preset:  # this file's throughput, run in each revision (-P: the revision's dem)
+        if a.quick or a.peer:
+            raise SystemExit("--preset times a preset's bed alone: not with --quick or --peer")
+        args = ["-P", str(Path(__file__).resolve()), "throughput", a.preset, "--steps", str(a.steps or 20000),
+                "--cache", str(a.cache)]
     best = {r: 0.0 for r in revs}
     with Trees() as trees:
         for rev in revs:
@@ -245,11 +276,18 @@ def main(argv: list[str] | None = None) -> int:
             p.add_argument("--steps", type=int, default=None, help="timed shaken steps (20000; quick 2000)")
             p.add_argument("--quick", action="store_true", help="dem.bench --quick: the tiny bed, seconds")
             p.add_argument("--peer", action="store_true", help="also --peer lammps once per revision")
+            p.add_argument("--preset", default=None,
+                           help="time this preset's bed (with the No-ring intruder), not the standard one")
             p.add_argument("--cache", type=Path, default=Path("~/.cache/shake_env/bench").expanduser(),
                            help="settled-bed cache (dem.bench --cache)")
     p = sub.add_parser("trace", help="run the deterministic scenario here and save it")
     p.add_argument("out", type=Path)
     p.add_argument("--steps", type=int, default=6000, help="shaken steps per half (6000)")
+    p = sub.add_parser("throughput", help="time a preset's shaken bed here")
+    p.add_argument("preset")
+    p.add_argument("--steps", type=int, default=20000, help="timed shaken steps (20000)")
+    p.add_argument("--cache", type=Path, default=Path("~/.cache/shake_env/bench").expanduser(),
+                   help="settled-bed cache (dem.bench --cache)")
     p = sub.add_parser("compare", help="compare two traces bit for bit")
     p.add_argument("first", type=Path)
     p.add_argument("second", type=Path)
@@ -260,6 +298,9 @@ def main(argv: list[str] | None = None) -> int:
         return check(a)
     if a.cmd == "trace":
         trace(a.out, shake_steps=a.steps)
+        return 0
+    if a.cmd == "throughput":
+        throughput(a.preset, a.steps, a.cache)
         return 0
     return 0 if compare(a.first, a.second) else 1
 

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .. import kernels
 from .. import observe as ob
 from ..simulation import Simulation
 
@@ -76,16 +77,15 @@ def _profiling_loops():
     if _LOOPS is None:
         import numba
 
-        from .. import kernels
-
         cf = kernels.compute_forces
+        cfc = kernels.compute_forces_compact
         bn = kernels.build_neighbors
 
         @numba.njit
-        def loop_forces(k, *args):  # pragma: no cover - jitted
+        def loop_forces(k, compact, *args):  # pragma: no cover - jitted
             out = (0.0, -1)
             for _ in range(k):
-                out = cf(*args)
+                out = cfc(*args) if compact else cf(*args)
             return out
 
         @numba.njit
@@ -134,7 +134,8 @@ def profile_step(sim: Simulation, n_steps: int, batches: int = 30) -> Profile:
         fn(k, *args)
         return time.perf_counter() - t0
 
-    loop_forces(1, *fargs())  # compile
+    compact = kernels.compact_pairs(n)  # the force pass run_steps uses on this bed
+    loop_forces(1, compact, *fargs())  # compile
     loop_build(1, *bargs())
     steps, forces, builds, empty_f, empty_b = [], [], [], [], []
     for _ in range(batches):
@@ -142,8 +143,8 @@ def profile_step(sim: Simulation, n_steps: int, batches: int = 30) -> Profile:
         sim.advance(20)
         steps.append((time.perf_counter() - t0) / 20)
         fa, ba = fargs(), bargs()
-        empty_f.append(once(loop_forces, 0, fa))
-        forces.append(once(loop_forces, 1, fa))
+        empty_f.append(once(loop_forces, 0, (compact, *fa)))
+        forces.append(once(loop_forces, 1, (compact, *fa)))
         empty_b.append(once(loop_build, 0, ba))
         builds.append(once(loop_build, 1, ba))
     forces_s = max(float(np.median(forces)) - min(empty_f), 0.0)

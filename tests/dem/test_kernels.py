@@ -57,7 +57,8 @@ def random_state(seed: int):
     return np.ascontiguousarray(pos), vel, omega, rad, cmass, bid, xw, rng
 
 
-def test_compute_forces_matches_naive():
+@pytest.mark.parametrize("compact", [False, True])
+def test_compute_forces_matches_naive(compact):
     pos, vel, omega, rad, cmass, bid, xw, rng = random_state(3)
     n = len(pos)
     vw, dt = -0.04, 2.0e-6
@@ -79,7 +80,8 @@ def test_compute_forces_matches_naive():
     wfn = np.zeros((n, 3))
     wft = np.zeros((n, 3))
     p = PARAMS
-    kernels.compute_forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
+    forces = kernels.compute_forces_compact if compact else kernels.compute_forces
+    forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
                            p["mu_floor"], p["mu_body"], n - int(np.sum(bid >= 0)), p["box_w"], xw, vw,
                            pos, vel, omega, force, torque, rad, cmass, wh, wfn, wft, start, nl_j, nl_hist,
                            nl_fn, nl_ft, True)
@@ -135,6 +137,26 @@ def test_tangential_force_kernel(xi_old, vt):
         assert -(kt * xi + m_eff * gt * vt) == pytest.approx(ft, rel=1e-12)
     else:
         assert ft == pytest.approx(trial, rel=1e-15)
+
+
+def test_pair_loops_bitwise_equal(tiny_bed_files, monkeypatch):
+    """The one-pass and the compacted pair loop give bitwise the same run (a body landing,
+    abrupt shaking, neighbour rebuilds, per-contact forces stored)."""
+    preset, files = tiny_bed_files
+    states = []
+    for threshold in (10**9, 0):  # one-pass, then compacted
+        monkeypatch.setattr(kernels, "COMPACT_MIN_PARTICLES", threshold)
+        sim = dem.load_snapshot(files["prepared"], preset.contact, preset.bed, preset.solver)
+        dem.place_body(sim, dem.rectangle_body(9, 6), 0.05, 2e-3, gap=0.0)
+        assert kernels.compact_pairs(sim.n_particles) == (threshold == 0)
+        sim.advance(1500)
+        sim.set_wall_motion(dem.Sinusoid(2e-4, 20.0, 0.0))
+        sim.advance(1500)
+        assert sim.n_rebuilds > 0
+        states.append({k: v.copy() for k, v in vars(sim).items() if isinstance(v, np.ndarray)})
+    assert states[0].keys() == states[1].keys()
+    for k in states[0]:
+        assert states[0][k].tobytes() == states[1][k].tobytes(), k
 
 
 def test_one_step_equals_naive_velocity_verlet(tiny_bed):
