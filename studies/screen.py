@@ -316,7 +316,11 @@ def report(out: str | Path = "results/screen") -> Path:
                   "unit of the input's range; sigma their spread (interactions or non-linearity)."
                   + (" With one trajectory each mu* is a single elementary effect (on the mean over the "
                      "beds): no interval and no sigma yet, and a ranking only as good as one step."
-                     if n_done < 2 else ""), ""]
+                     if n_done < 2 else
+                     f" With {n_done} trajectories each mu* averages {n_done} elementary effects and the "
+                     "bootstrap resamples those few: the intervals are rough (a lower end below 0 means "
+                     "that the effect is not yet told apart from none), and a ranking is tentative."
+                     if n_done < 4 else ""), ""]
         for o, r in res.items():
             order = np.argsort(-np.asarray(r["mu_star"]))
             lines += [f"### {o}", "", "| input | mu* | 95 % | sigma |", "|---|---|---|---|"]
