@@ -128,8 +128,9 @@ class StudyConfig:
             raise ValueError(f"task {self.task} fixes the scenario {','.join(fixed)!r} (drawn per bed); "
                              f"scenario={self.scenario!r} conflicts with it: leave scenario unset, or "
                              "use a task that does not fix one (GivenBuilding-v0)")
-        for name in self.scenario_names:
-            shake_env.get_scenario(name)  # an unknown scenario is refused here, listing the known ones
+        if self.method != "campaign":  # a campaign names each candidate's scenario; its own is a label
+            for name in self.scenario_names:
+                shake_env.get_scenario(name)  # an unknown scenario is refused here, listing the known ones
 
         shake_env.get_preset(self.preset)  # an unknown preset is refused here, not once per evaluation
         if self.budget < 1:

@@ -212,7 +212,8 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
     fast_family = ladder.bed_family(runs["fast-4s"])
     for name, r in runs.items():  # same family = fast's deposited beds (same geometry, re-settled or not)
-        same = r.preset.bed == dem.get_preset("fast").bed and name not in ("dt-25-dep", "fast-rest")
+        own = ("dt-25-dep", "fast-rest", "fast-rest-4s")
+        same = r.preset.bed == dem.get_preset("fast").bed and name not in own
         assert (ladder.bed_family(r) == fast_family) == same, name
     # a rung depositing its own beds of the same size (or settling them on) is another family
     assert not ladder.shares_beds("dt-25-dep@1s", "dt-25-kept@1s")
