@@ -9,8 +9,8 @@ study keys its simulations by the built body, not by the proposal's action:
   radius, segment labels and names, reference site and pitch;
 - :func:`sim_key`: the body's hash with everything else that determines the simulation except the
   bed seed: the scenario (shaking, and the building's mass convention, its ``density_ratio``) and
-  the preset. The results file stores it in the ``sim_key`` column; for rows stored without one
-  (older results files), :func:`row_sim_key` derives it from the row's ``design_*`` fields.
+  the preset. The results file stores it in the ``sim_key`` column; for rows stored without one,
+  :func:`row_sim_key` derives it from the row's ``design_*`` fields.
 """
 
 from __future__ import annotations

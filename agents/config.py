@@ -17,10 +17,10 @@ DEFAULT_BED_SEEDS = (0, 1, 2, 3)
 RESUME_KEYS = ("task", "method", "preset", "scenario", "seed", "bed_seeds", "popsize", "sigma0", "objectives",
                "grid_levels", "racing", "racing_min_beds")
 DEFAULT_TASK = "shake_env/FoundationDesign-v0"
-"""The task of a study that names none (and of every study folder written before studies had tasks)."""
+"""The task of a study that names none (and of a study folder whose ``study.json`` has no ``task``)."""
 LEGACY_DEFAULTS = {"task": DEFAULT_TASK}
-"""Identity fields a ``study.json`` written before they existed is read with: an old folder's task is
-``FoundationDesign-v0`` (so a study of another task cannot resume into it)."""
+"""Values of identity fields a ``study.json`` lacks: a folder without ``task`` is a
+``FoundationDesign-v0`` study (so a study of another task cannot resume into it)."""
 RULES = ("none", "wilcoxon", "halving")
 """Racing rules over beds (:mod:`agents.racing`): none, Optuna's WilcoxonPruner, SuccessiveHalvingPruner."""
 

@@ -103,7 +103,7 @@ class Evaluator:
     def scenario(self, seed: int) -> tuple[Any, str]:
         """(the scenario bed ``seed`` runs, its key text for :func:`~agents.bodies.sim_key`).
 
-        A study of one scenario runs it by name (key: the name, as before tasks). A list of scenarios
+        A study of one scenario runs it by name (key: the name alone). A list of scenarios
         (``config.draws_scenario``, e.g. the robust task) runs on bed s the fixed scenario
         ``shake_env.tasks.draw_scenario(list, s)`` (the same for every design: common random numbers),
         keyed by the list and the drawn parameters (a drawn scenario changes the simulation).

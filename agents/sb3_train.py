@@ -5,7 +5,7 @@ The task (``TrainConfig.task``, default ``FoundationDesign-v0``; :mod:`shake_env
 ``GivenBuildingRobust-v0``) its scenario distribution are the env's.
 
 Every episode is one step long (``terminated=True``), so the settings differ from SB3's
-defaults (ECOSYSTEM.md section 4):
+defaults:
 
 - ``gamma = 0`` (nothing to bootstrap); PPO with a short rollout (``n_steps`` per env, default
   8) and a minibatch that divides ``n_steps * n_envs``; SAC with ``learning_starts`` random

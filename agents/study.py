@@ -27,7 +27,7 @@ def _mapping(task: str, preset: str | None):
 
     t = get_task(task)
     if preset is None and t.kwargs.get("action_space_kind", "full") == "full":
-        return ActionSpace.for_preset(None)  # no preset: the design module's default ranges, as before
+        return ActionSpace.for_preset(None)  # no preset: the design module's default ranges
     return task_mapping(t, preset)
 
 

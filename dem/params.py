@@ -117,8 +117,8 @@ class ContactParams:
             study) = ``mu``.
 
     The study gives one ``mu = 0.3`` for every pair; ``mu_floor`` and ``mu_body`` exist to
-    screen what that choice does. Left at None they are not part of :func:`params_hash`, so
-    the hashes of parameter sets that do not use them are those of before they existed.
+    screen what that choice does. Left at None they are not part of :func:`params_hash`: a
+    parameter set that does not use them hashes as if the fields did not exist.
     """
 
     kn: float = 1.2e7
@@ -376,7 +376,7 @@ class Preset:
 
 def physics_dict(contact: ContactParams, bed: BedParams, solver: SolverParams) -> dict:
     """The parameters that determine a bed's trajectory, as a JSON-able dict."""
-    # optional contact fields left at None are omitted, so older parameter sets keep their hash
+    # optional contact fields left at None are omitted: a set that does not use them hashes without them
     c = {k: v for k, v in dataclasses.asdict(contact).items() if v is not None}
     return {"contact": c, "bed": dataclasses.asdict(bed),
             "solver": dataclasses.asdict(solver)}

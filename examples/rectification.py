@@ -2,7 +2,7 @@
 
 Prints each body's rectification measure (shake_env.rectification) and writes the study's
 rotation figure (theta, Omega, torque about the centre of mass, the cell's x_w) for the first
-second. About two minutes on a 2-core machine (the bed is deposited once and cached).
+second. The bed is deposited once and cached, so later runs skip it.
 """
 
 import sys

@@ -28,7 +28,7 @@ def main() -> None:
                          batch_size=min(16, args.n_steps), seed=args.seed, out=f"{args.out}-{args.preset}",
                          env_kwargs={"bed_seeds": [0]} if SMOKE_TEST else {})
     train(config)
-    model = load_model(config.out_dir / "model.zip")  # what a later session would do
+    model = load_model(config.out_dir / "model.zip")  # reload from disk, as a separate process would
     result = evaluate_policy(model, config, workers=0 if SMOKE_TEST else None)
     print(result.table)
 

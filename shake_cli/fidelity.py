@@ -4,7 +4,7 @@
 stored at once; Ctrl-C loses only those in flight); ``shake-env fidelity report`` writes the
 tables (``report.md``, ``summary.json``) and figures from what has finished so far, saying
 which evaluations ran and which did not; ``shake-env fidelity digest`` gives rows stored
-before bed digests were recorded one (:func:`studies.ladder.backfill_bed_digests`).
+without a bed digest one (:func:`studies.ladder.backfill_bed_digests`).
 """
 
 from __future__ import annotations

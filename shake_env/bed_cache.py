@@ -67,7 +67,7 @@ def bed_key(preset: dem.Preset) -> str:
     if base is not None:
         protocol["resettled_from"] = [base.name, bed_key(base)]
         if bed_history(preset) == KEPT:
-            protocol["history"] = KEPT  # absent for "wiped": those keys are those of before it existed
+            protocol["history"] = KEPT  # absent for "wiped": a wiped re-settle has no history key
     text = json.dumps(protocol, sort_keys=True, default=repr)
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 

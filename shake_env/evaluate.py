@@ -22,9 +22,8 @@ Building mass, the one convention used everywhere (``density_ratio`` of a scenar
 to it): the study sets the intruder's particle density ``rho_p = rho_m V_i / (N V_p)``, ``V_i``
 the volume of the intruder. The intruder is one particle (``p`` = 1 mm) thick, so ``V_i = A p``
 and ``M = rho_m A p``: its mass per unit area in the plane is ``rho_m p``, 0.4 of the bed's
-``rho_m d_mean`` (``d_mean`` ~ 2.5 mm). The other reading (equal mass per unit area, the
-default before the fidelity ladder) is ``density_ratio = d_mean / p`` (~2.5):
-:data:`AREAL_DENSITY_RATIO`.
+``rho_m d_mean`` (``d_mean`` ~ 2.5 mm). The other reading (equal mass per unit area) is
+``density_ratio = d_mean / p`` (~2.5): :data:`AREAL_DENSITY_RATIO`.
 """
 
 from __future__ import annotations

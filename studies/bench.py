@@ -234,7 +234,7 @@ def run(config: BenchConfig, client=None) -> dict[str, Any]:
     (out / "bench.json").write_text(blob)
     return {"rows": rows, "table": table, "markdown": out / "bench.md", "json": out / "bench.json",
             "pareto": pareto_rows, "pareto_table": ptable, "curve": curve_rows, "curve_table": ctable,
-            "figure": figure, "wall": wall}
+            "figure": figure, "wall": wall, "matched": matched_row}
 
 
 def _texts(r: dict[str, Any]) -> None:

@@ -552,7 +552,7 @@ def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg)
     """Merge what this invocation asks for into ``ladder.json`` (what the folder was asked to run)."""
     old = json.loads(path.read_text()) if path.exists() else {}
     # what was asked, evaluation by evaluation: invocations ask for different designs and beds
-    # per run. A manifest written before this was recorded asked every run for all its
+    # per run. A manifest without this record is read as asking every run for all its
     # gammas x designs x seeds.
     planned = set(old.get("planned") or (
         eval_id(r, g, d, s) for r in old.get("runs", {}) for g in old.get("gammas", [])

@@ -69,7 +69,7 @@ def loss(abs_tilt_deg: float, sink_mm: float) -> float:
 
 
 def _stored_or(row: dict[str, Any], key: str, default: float) -> float:
-    """``row[key]`` as a float, or ``default`` where the row has no value (a column added later)."""
+    """``row[key]`` as a float, or ``default`` where the row has no value (a column its file lacks)."""
     v = row.get(key)
     if v is None or v == "" or (isinstance(v, float) and math.isnan(v)):
         return default
@@ -80,10 +80,10 @@ def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> d
     """``ratchet`` (|median net rotation per period|, deg) and ``rect_fraction`` up to time ``t``.
 
     From the series' rotation arrays where stored (:func:`shake_env.rectification.measure` on the
-    samples up to ``t``, with the row's ``frequency`` and ``ramp_periods``; rows stored before
-    those columns ran at 5 Hz with a one-period ramp), else from the row's own metrics when ``t``
-    is its whole duration;
-    NaN where neither exists (rows stored before the measure) or no whole period after the ramp.
+    samples up to ``t``, with the row's ``frequency`` and ``ramp_periods``; a row without
+    those columns is read as 5 Hz with a one-period ramp), else from the row's own metrics when
+    ``t`` is its whole duration;
+    NaN where neither exists (a row without the measure) or no whole period after the ramp.
     """
     from shake_env import rectification
 

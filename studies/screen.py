@@ -25,7 +25,7 @@ input               range            what it is
                                      point's law with its history kept (x < 1/2) or wiped
 ``packing``         0 - 1            pour looseness p: the bed is poured with grain friction
                                      0.3 + 0.7 p and restitution 0.999 - 0.499 p, then settled
-                                     under its law with its history kept (p = 0: as today)
+                                     under its law with its history kept (p = 0: unchanged)
 ``drop_mm``         0.2 - 5          the building's drop height above the surface, mm (1)
 ==================  ===============  ==========================================================
 
@@ -119,7 +119,7 @@ def preparation_of(x: float) -> str:
 
 
 def _pour(preset, packing: float):
-    """``preset`` poured with looseness ``packing`` (None changes at 0: today's beds)."""
+    """``preset`` poured with looseness ``packing`` (None changes at 0: the preset's own beds)."""
     if packing <= 0.0:
         return preset
     return preset.replace(deposit_mu=0.3 + 0.7 * packing, deposit_restitution=0.999 - 0.499 * packing)

@@ -89,8 +89,8 @@ def outcome_table(rows) -> str:
 def rectification_table(rows) -> str | None:
     """Per (body, Gamma): |ratchet rate| and rectified fraction (mean ± std over beds), or None.
 
-    From the rows' rectification metrics (:mod:`shake_env.rectification`); rows stored before
-    the measure existed have none, and the table is left out when no row has it.
+    From the rows' rectification metrics (:mod:`shake_env.rectification`); a row without
+    them counts as missing, and the table is left out when no row has them.
     """
     body = []
     for (label, g), rs in _groups(rows).items():

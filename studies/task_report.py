@@ -122,7 +122,7 @@ def tasks_report(out_root: str | Path, docs: str | Path = "docs/tasks.md") -> st
         blob = json.loads(path.read_text())
         task = blob.get("config", {}).get("task", DEFAULT_TASK)
         if "tables" not in blob:
-            continue  # a bench.json of an older version (no stored tables)
+            continue  # a bench.json without stored tables
         mtime = path.stat().st_mtime
         if task not in found or mtime > found[task][0]:
             found[task] = (mtime, blob, path.parent)

@@ -5,9 +5,9 @@ The standard bed is docs/physics.md section 2 (4000 grains, r in [1, 1.5] mm, 10
 (:meth:`dem.ContactParams.study`), ``dt = t_c/50`` (:func:`dem.time_step`), shaken at
 Gamma = 1, f = 5 Hz, with the No-ring intruder (41 x 41 lattice) placed and settled.
 
-Settling the standard bed takes ~0.8 s of simulated time (minutes of wall time), so settled
-beds are cached as dem snapshots in ``--cache DIR`` (default ``~/.cache/shake_env/bench``),
-keyed by the parameters' hash, the settling rule, the seed and :data:`dem.ENGINE_HASH`.
+Settling the standard bed takes minutes of wall time, so settled beds are cached as dem
+snapshots in ``--cache DIR`` (default ``~/.cache/shake_env/bench``), keyed by the parameters'
+hash, the settling rule, the seed and :data:`dem.ENGINE_HASH`.
 """
 
 from __future__ import annotations
@@ -32,7 +32,7 @@ DEFAULT_CACHE = Path("~/.cache/shake_env/bench").expanduser()
 """Default folder of cached settled beds."""
 
 STANDARD_KN = 1.2e4
-"""Normal stiffness of the standard benchmark bed, N/m (issue 2 section 4)."""
+"""Normal stiffness of the standard benchmark bed, N/m (docs/benchmarks.md, Method)."""
 
 INTRUDER_LATTICE = (41, 41)
 """The No-ring intruder: a 41 x 41 lattice of 1 mm particles (docs/physics.md section 4)."""

@@ -23,12 +23,11 @@ Mapping of the quasi-2D model (dem's x-z plane is LAMMPS's x-y plane, ``dimensio
   ``wiggle x`` only gets the tangential velocity ``A w sin w t``. dem runs the same law
   through :class:`dem.bench.WiggleMotion`. The wall contact law is written in the
   ``granular`` syntax (``hooke Kn gamma_n tangential linear_history Kt gamma_t/gamma_n mu
-  damping mass_velocity limit_damping``), which is the same Hookean law: measured in LAMMPS
-  2025.7.22 (PyPI), the classic ``fix wall/gran hooke/history`` with ``wiggle`` hardly drags
-  a grain resting on the floor (tangential force ~1e-3 of the rolling force after 1000
-  steps), while the ``granular`` form gives the rolling grain of dem (a = 2/7 a_floor) and
-  the whole shaken bed's kinetic energy agrees with dem to 6 digits over the first 5000
-  steps. The classic form is kept (``walls="classic"``) for timing only.
+  damping mass_velocity limit_damping``), which is the same Hookean law: in LAMMPS
+  2025.7.22 (PyPI) the classic ``fix wall/gran hooke/history`` with ``wiggle`` hardly drags
+  a grain resting on the floor, while the ``granular`` form gives the rolling grain of dem
+  (a = 2/7 a_floor) and dem's shaken-bed kinetic energy (docs/benchmarks.md, "LAMMPS wall
+  caveat"). The classic form is kept (``walls="classic"``) for timing only.
 - Neighbours: ``neighbor SKIN bin`` + ``neigh_modify delay 0 every 1 check yes``: rebuilt when
   any atom moved more than skin/2 since the last build, dem's rule, with dem's skin.
 - Gravity ``fix gravity g vector 0 -1 0``; ``fix enforce2d``; serial (1 MPI rank,

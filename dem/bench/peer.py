@@ -67,7 +67,7 @@ def remove_overlaps(sim: Simulation, tol: float = 1e-10, max_sweeps: int = 20000
     moves apart by half its overlap (plus ``tol``) each, walls push grains back inside,
     until no overlap exceeds ``tol``. Used to start a stiffer (kn = 1.2e7) run from a bed
     settled with soft springs without an explosive release of the soft overlaps (they are
-    ~0.1 % of a radius, far below the skin, so the list stays valid).
+    a small fraction of a radius, far below the skin, so the list stays valid).
 
     Raises:
         RuntimeError: not converged after ``max_sweeps`` sweeps.

@@ -86,6 +86,14 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     n_calls = len(calls)
     again = run(rob_cfg)  # resumed: nothing trained or simulated again
     assert len(calls) == n_calls and again["curve"] == rob["curve"]
+    import dataclasses
+
+    grown = run(dataclasses.replace(rob_cfg, ppo_episodes=6))  # a longer curve trains on from 4 episodes
+    assert [r["episodes"] for r in grown["curve"]] == [2, 4, 6]
+    assert grown["curve"][0]["loss_mean"] == rob["curve"][0]["loss_mean"]
+    assert grown["curve"][1]["loss_mean"] == rob["curve"][1]["loss_mean"]
+    assert grown["matched"]["method"] == "cma-matched" and grown["matched"]["search_sims"] == 6
+    assert (tmp_path / "r" / "ppo" / "snapshots" / "ppo-000006.zip").exists()
 
     docs = tmp_path / "tasks.md"
     docs.write_text("# x\n\n<!-- reference-scores:begin (python -m studies.bench --tasks-report writes this "
