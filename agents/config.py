@@ -58,7 +58,11 @@ def package_version() -> str:
 # --------------------------------------------------------------------------------------------
 @dataclass
 class StudyConfig:
-    """One design study. Every field has a CLI flag of the same name in ``shake-env optimize``."""
+    """One design study.
+
+    Every field but ``scenario_from_candidates`` (set by :mod:`studies.campaign`) has a CLI flag
+    of the same name in ``shake-env optimize``.
+    """
 
     method: str = "cma"
     """optimiser: cma, tpe, gp, nsga2, random or grid"""
@@ -75,6 +79,10 @@ class StudyConfig:
     (bed seed s runs every design under ``shake_env.tasks.draw_scenario(list, s)``: common random
     numbers). None = the task's (its fixed list, e.g. ``study-gamma-range,kanai-tajimi-range``), else
     ``study-gamma-1.0``; a scenario other than the one the task fixes is refused"""
+    scenario_from_candidates: bool = False
+    """every candidate names its own scenario (``Candidate.extra["scenario"]``, as
+    :mod:`studies.campaign`'s do, one per Gamma): ``scenario`` is then the study's label, and the
+    evaluator checks each candidate's name instead"""
     budget: int = 24
     """number of designs to evaluate (each on every bed seed); references not counted"""
     seed: int = 0
@@ -128,7 +136,7 @@ class StudyConfig:
             raise ValueError(f"task {self.task} fixes the scenario {','.join(fixed)!r} (drawn per bed); "
                              f"scenario={self.scenario!r} conflicts with it: leave scenario unset, or "
                              "use a task that does not fix one (GivenBuilding-v0)")
-        if self.method != "campaign":  # a campaign names each candidate's scenario; its own is a label
+        if not self.scenario_from_candidates:
             for name in self.scenario_names:
                 shake_env.get_scenario(name)  # an unknown scenario is refused here, listing the known ones
 

@@ -167,6 +167,13 @@ class Evaluator:
         for cand in cands:
             if cand.candidate_id in self._cands:
                 raise ValueError(f"candidate {cand.candidate_id!r} started twice")
+            if self.config.scenario_from_candidates:
+                if "scenario" not in cand.extra:
+                    raise ValueError(f"candidate {cand.candidate_id!r} names no scenario (extra['scenario']): "
+                                     "the study has scenario_from_candidates=True")
+                import shake_env
+
+                shake_env.get_scenario(cand.extra["scenario"])  # an unknown name is refused, listing the known
             self._cands[cand.candidate_id] = cand
             self._seeds[cand.candidate_id] = seeds
             keys = []

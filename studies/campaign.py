@@ -105,6 +105,7 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
     from shake_env import Design
 
     scfg = StudyConfig(method="campaign", preset=config.preset, scenario="study-gamma-campaign",
+                       scenario_from_candidates=True,
                        budget=len(config.gammas) * len(config.bodies), bed_seeds=config.seeds,
                        workers=config.workers, scheduler=config.scheduler, out=str(config.out_dir),
                        cache_dir=config.cache_dir, references=False, progress=config.progress)

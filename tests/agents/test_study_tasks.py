@@ -146,3 +146,18 @@ def test_optimize_and_train_take_a_task(monkeypatch, tmp_path, capsys):
     t = TrainConfig(task="GivenBuildingRobust-v0", preset="tiny")
     assert t.env_scenario == list(ROBUST_SCENARIOS) and t.task == "shake_env/GivenBuildingRobust-v0"
     assert shake_env.tasks.get_task(t.task).name == "GivenBuildingRobust-v0"
+
+
+def test_a_study_whose_candidates_name_their_scenarios_checks_those_names(tiny, tmp_path):
+    # a study's scenario is checked against shake_env.SCENARIOS, unless its candidates name their
+    # own (a campaign's, one per Gamma): then each candidate's name is checked as it starts
+    with pytest.raises(ValueError, match="unknown scenario 'study-gamma-campaign'"):
+        StudyConfig(method="random", scenario="study-gamma-campaign")
+    config = tiny("random", scenario="study-gamma-campaign", scenario_from_candidates=True, budget=1,
+                  references=False, out=str(tmp_path / "c"))
+    with Study(config) as study:
+        with pytest.raises(ValueError, match="names no scenario"):
+            study.evaluator.start([Candidate("ring", Design.ring(), method="named")])
+        with pytest.raises(ValueError, match="unknown scenario 'quake'"):
+            study.evaluator.start([Candidate("bare", Design.no_ring(), method="named",
+                                             extra={"scenario": "quake"})])
