@@ -169,11 +169,11 @@ class Evaluator:
                 raise ValueError(f"candidate {cand.candidate_id!r} started twice")
             if self.config.scenario_from_candidates:
                 if "scenario" not in cand.extra:
-                    raise ValueError(f"candidate {cand.candidate_id!r} names no scenario (extra['scenario']): "
-                                     "the study has scenario_from_candidates=True")
+                    raise ValueError(f"candidate {cand.candidate_id!r} names no scenario "
+                                     "(extra['scenario']): the study has scenario_from_candidates=True")
                 import shake_env
 
-                shake_env.get_scenario(cand.extra["scenario"])  # an unknown name is refused, listing the known
+                shake_env.get_scenario(cand.extra["scenario"])  # an unknown one is refused, listing the known
             self._cands[cand.candidate_id] = cand
             self._seeds[cand.candidate_id] = seeds
             keys = []
