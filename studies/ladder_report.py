@@ -37,6 +37,7 @@ from agents.stats import (
 )
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
+from . import ratchet_time
 from .ladder import COMPARISONS, TIME_RUNGS, series_file, shares_beds
 
 COMEBACK_DEG = 10.0
@@ -744,10 +745,12 @@ def write_report(out: str | Path) -> list[Path]:
     diffs = [c for case in cases if (c := paired_differences(table, *case)) is not None]
     ring = contrast(table)
     rect = rectification_summary(table)
+    over = ratchet_time.over_time(rows, lambda eid: _series(series_dir, eid))
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)
     figs = out / "figures"
-    paths = plot_bands(rows, series_dir, figs) + plot_ladder(summary, figs)
+    paths = (plot_bands(rows, series_dir, figs) + plot_ladder(summary, figs)
+             + ratchet_time.plot_over_time(over, figs))
     n_ok = sum(r.get("status") == "ok" for r in rows)
     text = [
         f"# Fidelity ladder: {out}",
@@ -795,6 +798,16 @@ def write_report(out: str | Path) -> list[Path]:
         "",
         rectification_markdown(rect) if rect else "(no rung with the measure yet)",
         "",
+        "## Rectification over time",
+        "",
+        "Runs longer than 1 s, split into 1 s windows (studies.ratchet_time): per window the "
+        "median net rotation per period towards the side the body ends on (its final lean), the "
+        "rectified fraction of the window's periods and |theta| at the window's end, each a mean "
+        "[95 % t] over beds. A body that rectifies holds a ratchet near 0 and a fraction near 1 in "
+        "every window; the figures `ratchet_<run>_G<Gamma>.png` plot them.",
+        "",
+        ratchet_time.over_time_markdown(over) if over else "(no run longer than 1 s with rotation series)",
+        "",
         "## Toppling angle",
         "",
         "| angle A (deg) | runs past A | came back below A - 10 deg | examples |",
@@ -825,7 +838,8 @@ def write_report(out: str | Path) -> list[Path]:
     (out / "summary.json").write_text(
         json.dumps(
             clean({"summary": summary, "comparisons": comps, "paired_differences": diffs,
-                   "ring_minus_no_ring": ring, "rectification": rect, "toppling": topple,
+                   "ring_minus_no_ring": ring, "rectification": rect, "rectification_over_time": over,
+                   "toppling": topple,
                    "toppling_angle": angle}),
             indent=1,
         )
