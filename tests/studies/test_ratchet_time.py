@@ -57,9 +57,11 @@ def test_over_time_means_over_beds_and_leaves_out_one_window_runs(tmp_path):
     series = {r["eval_id"]: _series(saturating_steps if r["design_label"] == "ring" else swing,
                                     duration=r["duration"]) for r in rows}
     groups = rt.over_time(rows, series.get)
-    assert [(g["run"], g["design"], g["beds"]) for g in groups] == [("long", "no-ring", 3), ("long", "ring", 3)]
+    assert [(g["run"], g["design"], g["beds"]) for g in groups] == [("long", "no-ring", 3),
+                                                                    ("long", "ring", 3)]
     ring = groups[1]["windows"]
-    assert ring[0]["ratchet"][0] == pytest.approx(2.0, abs=1e-6) and ring[2]["ratchet"][0] == pytest.approx(0.0)
+    assert ring[0]["ratchet"][0] == pytest.approx(2.0, abs=1e-6)
+    assert ring[2]["ratchet"][0] == pytest.approx(0.0, abs=1e-6)
     text = rt.over_time_markdown(groups)
     assert text.count("\n| long |") == 6 and "2-3" in text
     (path,) = rt.plot_over_time(groups, tmp_path)
