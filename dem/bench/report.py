@@ -131,7 +131,7 @@ def run_benchmark(a: argparse.Namespace) -> int:
         reb = prof.rebuild * prof.rebuilds_per_step
         figures.append(("step profile: best step = forces + rebuilds + integration and the rest",
                         f"{(prof.step + reb) * 1e6:.0f} us = {prof.forces * 1e6:.0f} + {reb * 1e6:.1f} + "
-                        f"{prof.rest * 1e6:.0f} us; "
+                        f"{prof.rest_text}; "
                         f"{prof.pairs_per_particle:.2f} list pairs, {prof.contacts_per_particle:.2f} "
                         "contacts per particle"))
     print(f"  state: {state_bytes(sim) / sim.n_grains:.0f} bytes/grain ({_mib(state_bytes(sim))})")

@@ -43,8 +43,17 @@ class Profile:
 
     @property
     def rest(self) -> float:
-        """Best step time not in the force pass: kicks, drift, skin test, bodies, wall motion, s."""
+        """Best step time not in the force pass: kicks, drift, skin test, bodies, wall motion, s.
+
+        Negative when the force pass timed alone (a median of single calls) reads as long as the
+        best whole step: the rest is then below the two timings' scatter (:attr:`rest_text`).
+        """
         return self.step - self.forces
+
+    @property
+    def rest_text(self) -> str:
+        """:attr:`rest` in us, or "~0 us" where it is below the timings' scatter."""
+        return f"{self.rest * 1e6:.1f} us" if self.rest > 0 else "~0 us (within the timings' scatter)"
 
     def lines(self) -> list[str]:
         """Human-readable summary."""
@@ -56,7 +65,7 @@ class Profile:
             f" + rebuilds {reb * 1e6:.1f} us ({100 * reb / s:.0f}%; {self.rebuild * 1e3:.2f} ms each,"
             + (f" every {1 / self.rebuilds_per_step:.0f} steps)" if self.rebuilds_per_step > 0
                else " none during the advance)")
-            + f" + integration and the rest {self.rest * 1e6:.1f} us ({100 * self.rest / s:.0f}%)",
+            + f" + integration and the rest {self.rest_text}",
             f"  {self.n_particles} particles, {self.pairs_per_particle:.2f} list pairs and "
             f"{self.contacts_per_particle:.2f} contacts per particle; force loop "
             f"{self.forces / self.n_particles * 1e9:.1f} ns/particle,"
