@@ -1,8 +1,8 @@
 """The per-step kernels: contact law, Verlet neighbour list, walls, rigid bodies, integration.
 
 Everything one time step calls lives in this one module on purpose: Numba's on-disk cache
-does not notice edits to a cached callee in *another* file (see ECOSYSTEM.md), so keeping
-the call chain in one file keeps the cache honest.
+keys a function on its own file only and does not notice edits to a cached callee in
+*another* file, so keeping the call chain in one file keeps the cache honest.
 
 Conventions (quasi-2D, the x-z plane):
 - Particle arrays are structure-of-arrays, float64: ``pos[N, 2]``, ``vel[N, 2]``,
