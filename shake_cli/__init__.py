@@ -22,6 +22,7 @@ COMMANDS = {
     "train": "shake_cli.train",
     "fidelity": "shake_cli.fidelity",
     "screen": "shake_cli.screen",
+    "checkpoints": "shake_cli.checkpoints",
 }
 
 

@@ -27,6 +27,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import json
+import math
 import os
 import signal
 import tempfile
@@ -260,6 +261,36 @@ def read(path: str | os.PathLike, preset: dem.Preset, wanted: dict[str, Any]) ->
     series = {k: [float(x) for x in arrays[f"series_{k}"]] for k in SERIES}
     rotation = {k: [float(x) for x in arrays[f"rotation_{k}"]] for k in meta["rotation_keys"]}
     return Saved(sim=sim, state=state, series=series, rotation=rotation)
+
+
+def describe(path: str | os.PathLike) -> dict[str, Any]:
+    """What a checkpoint file holds, for a progress listing (the engine's snapshot is not loaded).
+
+    Returns:
+        ``path``, ``preset``, ``seed``, ``scenario`` (name), ``duration_s`` (planned shaking),
+        ``shaken_s`` (shaking time sampled so far), ``toppled``, ``wall_s`` (the evaluation's
+        wall time so far), ``written`` (the file's modification time, Unix s), ``engine_ok``
+        (whether it was written by this engine, :data:`dem.ENGINE_HASH`: another engine's is
+        refused on resume) and ``error`` (None, or why the file cannot be read: such a file is
+        started over on resume).
+    """
+    path = Path(path)
+    out: dict[str, Any] = {"path": str(path), "preset": None, "seed": None, "scenario": None,
+                           "duration_s": math.nan, "shaken_s": math.nan, "toppled": False,
+                           "wall_s": math.nan, "written": path.stat().st_mtime, "engine_ok": False,
+                           "error": None}
+    try:
+        meta, arrays = _read_raw(path)
+    except CorruptCheckpoint as exc:
+        out["error"] = str(exc)
+        return out
+    inp, state = meta["inputs"], meta["state"]
+    t = arrays["series_t"]
+    out.update(preset=inp.get("preset"), seed=inp.get("seed"), scenario=inp["scenario"].get("name"),
+               duration_s=float(inp["scenario"].get("duration") or math.nan),
+               shaken_s=float(t[-1]) if len(t) else 0.0, toppled=bool(state["toppled_at"]),
+               wall_s=float(state["wall_time_s"]), engine_ok=inp.get("ENGINE_HASH") == dem.ENGINE_HASH)
+    return out
 
 
 def _warn_corrupt(path: Path, exc: Exception) -> None:

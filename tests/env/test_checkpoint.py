@@ -209,3 +209,25 @@ def test_a_signal_that_meets_a_topple_resumes_to_the_toppled_result(beds, tmp_pa
     assert ck._read_raw(path)[0]["state"]["toppled_at"] == [ref.metrics["topple_time_s"]]
     monkeypatch.setattr(ev, "touches_side_wall", lambda sim, b=0: pytest.fail("resumed a toppled run"))
     assert_same(run(beds, checkpoint=path), ref)
+
+
+def test_the_checkpoints_listing_says_how_far_each_evaluation_got(beds, tmp_path, monkeypatch, capsys):
+    from shake_cli import main
+
+    folder = tmp_path / "run" / "checkpoints"
+    interrupted(beds, folder / "a.ckpt", monkeypatch, calls=9)
+    d = ck.describe(folder / "a.ckpt")
+    state = ck._read_raw(folder / "a.ckpt")[0]["state"]
+    assert (d["preset"], d["seed"], d["scenario"], d["duration_s"]) == ("tiny", 0, "ckpt-short", 0.2)
+    assert 0 < d["shaken_s"] < 0.2 and d["wall_s"] == state["wall_time_s"] and d["engine_ok"]
+    (folder / "b.ckpt").write_bytes((folder / "a.ckpt").read_bytes()[:100])  # truncated
+    assert main(["checkpoints", str(tmp_path / "run")]) == 1  # one cannot be resumed
+    out = capsys.readouterr().out
+    assert "2 evaluation(s) in flight" in out and "unreadable" in out and "engine ok" in out
+    assert f"shaken {d['shaken_s']:.2f} of 0.2 s" in out
+    (folder / "b.ckpt").unlink()
+    monkeypatch.setattr(dem, "ENGINE_HASH", "another-engine")
+    assert not ck.describe(folder / "a.ckpt")["engine_ok"]
+    assert main(["checkpoints", str(folder / "a.ckpt")]) == 1
+    assert "refused on resume" in capsys.readouterr().out
+    assert main(["checkpoints", str(tmp_path / "nowhere")]) == 2

@@ -1,0 +1,59 @@
+"""``shake-env checkpoints``: the evaluations in flight in a results folder, and how far each got."""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from pathlib import Path
+
+
+def add_parser(subparsers) -> argparse.ArgumentParser:
+    """Register the ``checkpoints`` sub-command."""
+    p = subparsers.add_parser(
+        "checkpoints", help="list the evaluations in flight (their checkpoints) and how far each got",
+        description="List the checkpoint files of evaluations that have not finished (a ladder's, "
+                    "screen's or design study's <out>/checkpoints/, or any folder or file given): "
+                    "per file the preset, bed seed and scenario, the shaking time reached against "
+                    "the planned one, the evaluation's wall time so far, when it was written, and "
+                    "whether this engine can resume it (another engine's is refused; an unreadable "
+                    "file is started over). Rerunning the command that started them resumes them.")
+    p.add_argument("paths", nargs="+", metavar="PATH",
+                   help="a results folder (its checkpoints/ is read), a folder of .ckpt files, or a file")
+    p.set_defaults(func=run)
+    return p
+
+
+def checkpoint_files(path: Path) -> list[Path]:
+    """The ``.ckpt`` files under ``path``: the file itself, ``path/*.ckpt`` or ``path/checkpoints/*.ckpt``."""
+    if path.is_file():
+        return [path]
+    if not path.is_dir():
+        raise ValueError(f"checkpoints: {path} is neither a file nor a folder")
+    files = sorted(path.glob("*.ckpt"))
+    return files or sorted((path / "checkpoints").glob("*.ckpt"))
+
+
+def run(args: argparse.Namespace) -> int:
+    """Print one line per checkpoint; 1 when any cannot be resumed by this engine, else 0."""
+    from shake_env.checkpoint import describe
+
+    now = time.time()
+    bad = 0
+    for given in args.paths:
+        files = checkpoint_files(Path(given))
+        print(f"{given}: {len(files)} evaluation(s) in flight")
+        for f in files:
+            d = describe(f)
+            if d["error"] is not None:
+                bad += 1
+                print(f"  {f.name}: unreadable ({d['error']}): started over on resume")
+                continue
+            frac = d["shaken_s"] / d["duration_s"] if d["duration_s"] > 0 else math.nan
+            state = "engine ok" if d["engine_ok"] else "written by another engine: refused on resume"
+            bad += not d["engine_ok"]
+            print(f"  {f.name}: {d['preset']}, bed {d['seed']}, {d['scenario']}: shaken "
+                  f"{d['shaken_s']:.2f} of {d['duration_s']:g} s ({100 * frac:.0f} %)"
+                  f"{', toppled' if d['toppled'] else ''}; {d['wall_s'] / 60:.1f} min of wall so far, "
+                  f"written {max(now - d['written'], 0) / 60:.0f} min ago; {state}")
+    return 1 if bad else 0
