@@ -72,6 +72,7 @@ def windows(
     except ValueError:
         return []
     lean = float(np.sign(th[-1])) or 1.0
+    step = float(np.median(np.diff(t)))  # the last sample may fall a step short of the duration
     out = []
     n = math.floor(float(row.get("duration", t[-1])) / window_s + 1e-9)
     for w in range(n):
@@ -85,7 +86,7 @@ def windows(
                 "t1": t1,
                 "ratchet": float(np.median(lean * r.net_deg[k])) if k.any() else math.nan,
                 "fraction": float(np.sum(-b * np.sign(a)) / den) if den > 0 else math.nan,
-                "abs_tilt": float(abs(np.interp(t1, t, th))) if t1 <= t[-1] + 1e-9 else math.nan,
+                "abs_tilt": float(abs(np.interp(t1, t, th))) if t1 <= t[-1] + step else math.nan,
             }
         )
     return out

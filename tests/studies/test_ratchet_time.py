@@ -42,6 +42,11 @@ def test_a_pure_swing_rectifies_and_a_staircase_ratchets_towards_its_lean_until_
     assert steps[1]["abs_tilt"] == pytest.approx(20.0, abs=1e-6)  # ten periods of 2 deg by 2 s
 
 
+def test_a_series_a_sample_short_of_the_duration_still_reads_the_last_window():
+    ws = rt.windows(_row("r", "ring", 0), _series(saturating_steps, duration=3.0 - 1.0 / (40 * F)))
+    assert ws[2]["abs_tilt"] == pytest.approx(20.0, abs=1.0)  # the last sample: one step of the swing off
+
+
 def test_windows_past_a_stopped_run_and_bad_input():
     short = _series(swing, duration=1.5)  # stopped at 1.5 s (toppled) in a 3 s run
     ws = rt.windows(_row("r", "ring", 0, duration=3.0), short)
