@@ -340,6 +340,7 @@ def report(out: str | Path = "results/screen") -> Path:
               "Ring's absolute ratchet rate exceeds the No-ring's (paired 95 % t-interval over the beds "
               "above 0): "
               + (", ".join(hits) if hits else "**none** of the points run so far") + ".", ""]
+    lines += _last_second(rows, out / "series")
     lines += ["## Points", "", "Means over the beds; rate: the absolute ratchet rate, deg/period.", "",
               "| point | inputs | bed density kg/m^3 | rate No-ring | rate Ring | "
               "fraction No-ring | fraction Ring | max tilt No-ring | max tilt Ring |",
@@ -351,6 +352,29 @@ def report(out: str | Path = "results/screen") -> Path:
     dest = out / "report.md"
     dest.write_text("\n".join(lines) + "\n")
     return dest
+
+
+def _last_second(rows, series_dir: Path) -> list[str]:
+    """Report lines: the No-ring's ratchet in each point's last second (:mod:`studies.ratchet_time`).
+
+    A body that rectifies holds a ratchet near 0 in every window; the cumulative measure of the
+    points table can hide a ratchet that stops or starts late.
+    """
+    from .ladder_report import _series
+    from .ratchet_time import over_time
+
+    groups = [g for g in over_time(rows, lambda eid: _series(series_dir, eid)) if g["design"] == "no-ring"]
+    if not groups:
+        return []
+    last = [(g["run"], g["windows"][-1]["ratchet"]) for g in groups]
+    means = np.array([m for _, (m, _, _) in last])
+    above = [p for p, (_, lo, _) in last if lo > 0]
+    w = groups[0]["windows"][-1]
+    return [f"The No-ring's ratchet towards its final lean in the last second ({w['t0']:g}-{w['t1']:g} s; "
+            "studies.ratchet_time, mean over the beds), at the "
+            f"{len(last)} point(s) with rotation series: min {means.min():.2f}, median "
+            f"{float(np.median(means)):.2f}, max {means.max():.2f} deg/period; told apart from 0 (95 % "
+            f"t above 0) at {len(above)} of them.", ""]
 
 
 def _plots(out: Path, res: dict[str, Any]) -> None:

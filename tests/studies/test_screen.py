@@ -101,8 +101,17 @@ def test_report_from_stored_rows_and_design_guard(tmp_path):
                 store.append({"eval_id": f"{name}/G1/{d}/s{s}", "run": name, "design_label": d, "seed": s,
                               "status": "ok", "ratchet_deg_per_period": rate, "rectified_fraction": 0.9,
                               "max_tilt_deg": 10.0 * rate, "final_sink_mm": 5.0,
-                              "bed_effective_density": 598.0})
+                              "bed_effective_density": 598.0, "gamma": 1.0, "duration": 2.0})
+    from shake_env.series import write_series
+    from studies.ladder import series_file
+
+    t = np.arange(0.0, 2.0 + 1e-9, 1 / 200)  # the first point's No-ring: 1 deg per period, then still
+    theta = -5.0 * np.minimum(t, 1.0) + 5.0 * np.sin(2 * np.pi * 5.0 * t)
+    for s in (0, 1):
+        write_series(out / "series" / series_file(f"{next(iter(table))}/G1/no-ring/s{s}"), t, 0 * t,
+                     theta, rotation={"t": t, "theta_deg": theta})
     text = screen.report(out).read_text()
+    assert "in the last second (1-2 s" in text and "at the 1 point(s) with rotation series: min 0.00" in text
     assert "1 complete trajectories" in text and "### rate_gap" in text
     assert (out / "figures" / "morris_rate_gap.png").exists()
     first = text.index("### rate_gap")
