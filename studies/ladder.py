@@ -27,8 +27,9 @@ ation     ``fast-kept``,       named: re-settled with its contact history wiped 
           ``dt-25-dep``
 stiff-    ``fast-kept-8s``,    ``strict``'s k_n shaken 8 s and the study's own contacts (``paper``)
 ness over ``strict-8s``,       on the study's bed shaken 2 s, each against ``fast``'s contacts on
-time      ``spec-kept-2s``,    beds prepared the same way (re-settled, history kept)
-          ``paper-2s``
+time      ``spec-kept-2s``,    beds prepared the same way (re-settled, history kept);
+          ``paper-2s``,        k_n = 1.2e5 shaken 4 s on beds at rest, against ``fast-rest-4s``
+          ``kn-1.2e5-rest-4s``
 corner    ``corner``,          the study's bed x literal mass x 8 s at ``fast``'s stiffness;
           ``corner-rest``      the same on beds settled on to rest
 ========  ===================  ==========================================================
@@ -310,6 +311,12 @@ def runs() -> dict[str, Run]:
             8.0,
             note="the corner on its beds settled on to rest (fast-rest's kinetic energy per grain): "
                  "the candidate setting of the preparation axis at the study's scale and time"),
+        Run("kn-1.2e5-rest-4s", "stiffness over time",
+            kn_kept.replace(name="ladder-kn1.2e5-rest", bed_ke_threshold=fast_rest.bed_ke_threshold,
+                            extra={BED_FROM: fast_rest, BED_HISTORY: KEPT}),
+            4.0,
+            note="kn = 1.2e5 N/m (10x fast's) on fast-rest's beds re-settled to rest with history kept, "
+                 "4 s: whether stiffer contacts stop the No-ring's slow ratchet; against fast-rest-4s"),
     ]
     return {r.name: r for r in out}
 
@@ -338,6 +345,8 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("fast-1s@1s", "fast-kept@1s"),
     ("fast-rest@1s", "fast-1s@1s"),
     ("fast-rest-4s@4s", "fast-4s@4s"),
+    ("kn-1.2e5-rest-4s@1s", "fast-rest-4s@1s"),
+    ("kn-1.2e5-rest-4s@4s", "fast-rest-4s@4s"),
     ("corner-rest@8s", "corner@8s"),
     # stiffness over the study's time, each against a base prepared the same way
     ("strict-8s@1s", "fast-kept-8s@1s"),

@@ -212,7 +212,7 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     assert ladder.shares_beds("mine@1s", "fast-4s@1s")  # a rung not in the ladder: taken as paired
     fast_family = ladder.bed_family(runs["fast-4s"])
     for name, r in runs.items():  # same family = fast's deposited beds (same geometry, re-settled or not)
-        own = ("dt-25-dep", "fast-rest", "fast-rest-4s")
+        own = ("dt-25-dep", "fast-rest", "fast-rest-4s", "kn-1.2e5-rest-4s")
         same = r.preset.bed == dem.get_preset("fast").bed and name not in own
         assert (ladder.bed_family(r) == fast_family) == same, name
     # a rung depositing its own beds of the same size (or settling them on) is another family
@@ -232,6 +232,11 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
         assert ladder.shares_beds(f"{rich}@1s", f"{cheap}@1s")
         assert runs[rich].duration == runs[cheap].duration
     assert runs["strict-8s"].preset.contact == dem.get_preset("strict").contact
+    # stiffer contacts over time on beds at rest: fast-rest's beds, re-settled to the same rest
+    kn_rest, fast_rest = runs["kn-1.2e5-rest-4s"].preset, runs["fast-rest-4s"].preset
+    assert ladder.shares_beds("kn-1.2e5-rest-4s@4s", "fast-rest-4s@4s") and bed_history(kn_rest) == "kept"
+    assert kn_rest.contact == dem.get_preset("fast-kn1.2e5").contact
+    assert kn_rest.bed_ke_threshold == fast_rest.bed_ke_threshold and kn_rest.extra["bed_from"] == fast_rest
     assert runs["paper-2s"].preset.contact == dem.get_preset("paper").contact
     assert runs["paper-2s"].preset.solver.dt == dem.get_preset("paper").solver.dt
     assert runs["fast-kept-8s"].preset == runs["fast-kept"].preset  # its first second is fast-kept
