@@ -53,6 +53,7 @@ from __future__ import annotations
 import dataclasses
 import itertools
 import json
+import math
 import time
 from dataclasses import dataclass
 from pathlib import Path
@@ -550,6 +551,23 @@ def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, R
     if changes:
         store.update(changes)  # one rewrite of the file, not one per row
     return counts
+
+
+def row_drive(row: dict[str, Any]) -> tuple[float, float]:
+    """The drive a stored row ran: ``(frequency (Hz), ramp_periods)``.
+
+    A row without those columns (empty cells, NaN: a results file that lacks them) ran the
+    study's 5 Hz with a one-period ramp.
+    """
+
+    def stored_or(key: str, default: float) -> float:
+        v = row.get(key)
+        if v is None or v == "":
+            return default
+        v = float(v)
+        return default if math.isnan(v) else v
+
+    return stored_or("frequency", 5.0), stored_or("ramp_periods", 1.0)
 
 
 def series_file(eid: str) -> str:

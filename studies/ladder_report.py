@@ -38,7 +38,7 @@ from agents.stats import (
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
 from . import ratchet_time
-from .ladder import COMPARISONS, TIME_RUNGS, series_file, shares_beds
+from .ladder import COMPARISONS, TIME_RUNGS, row_drive, series_file, shares_beds
 
 COMEBACK_DEG = 10.0
 """A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
@@ -69,14 +69,6 @@ def loss(abs_tilt_deg: float, sink_mm: float) -> float:
     )
 
 
-def _stored_or(row: dict[str, Any], key: str, default: float) -> float:
-    """``row[key]`` as a float, or ``default`` where the row has no value (a column its file lacks)."""
-    v = row.get(key)
-    if v is None or v == "" or (isinstance(v, float) and math.isnan(v)):
-        return default
-    return float(v)
-
-
 def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> dict[str, float]:
     """``ratchet`` (|median net rotation per period|, deg) and ``rect_fraction`` up to time ``t``.
 
@@ -92,7 +84,7 @@ def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> d
     nan = {"ratchet": math.nan, "rect_fraction": math.nan}
     if rot is not None and len(rot.get("t", ())) > 1:
         keep = rot["t"] <= t + 1e-9
-        ramp, freq = (_stored_or(row, "ramp_periods", 1.0), _stored_or(row, "frequency", 5.0))
+        freq, ramp = row_drive(row)
         try:
             r = rectification.measure(rot["t"][keep], rot["theta_deg"][keep], freq, ramp)
         except ValueError:

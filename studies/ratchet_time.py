@@ -31,19 +31,13 @@ from typing import Any
 
 import numpy as np
 
+from agents.report import markdown_table
 from agents.stats import fmt_interval, interval
+
+from .ladder import row_drive
 
 WINDOW_S = 1.0
 """Length of a window, s (five periods of the study's 5 Hz drive)."""
-
-
-def _stored_or(row: dict[str, Any], key: str, default: float) -> float:
-    v = row.get(key)
-    try:
-        v = float(v)
-    except (TypeError, ValueError):
-        return default
-    return default if math.isnan(v) else v
 
 
 def windows(
@@ -66,9 +60,7 @@ def windows(
         return []
     t, th = np.asarray(rot["t"], float), np.asarray(rot["theta_deg"], float)
     try:
-        r = rectification.measure(
-            t, th, _stored_or(row, "frequency", 5.0), _stored_or(row, "ramp_periods", 1.0)
-        )
+        r = rectification.measure(t, th, *row_drive(row))
     except ValueError:
         return []
     lean = float(np.sign(th[-1])) or 1.0
@@ -127,29 +119,15 @@ def over_time(rows, load_series, window_s: float = WINDOW_S) -> list[dict[str, A
 
 def over_time_markdown(groups: list[dict[str, Any]]) -> str:
     """The table of :func:`over_time`: a row per (run, Gamma, design, window)."""
-    heads = [
-        "run",
-        "Gamma",
-        "design",
-        "beds",
-        "window (s)",
-        "ratchet towards the final lean (deg/period)",
-        "rectified fraction",
-        "|theta| at the window's end (deg)",
-    ]
-    lines = ["| " + " | ".join(heads) + " |", "|" + "---|" * len(heads)]
-    for grp in groups:
-        for w in grp["windows"]:
-            cells = [
-                grp["run"],
-                f"{grp['gamma']:g}",
-                grp["design"],
-                str(grp["beds"]),
-                f"{w['t0']:g}-{w['t1']:g}",
-                *(fmt_interval(*w[m]) for m in ("ratchet", "fraction", "abs_tilt")),
-            ]
-            lines.append("| " + " | ".join(cells) + " |")
-    return "\n".join(lines)
+    measures = ("ratchet", "fraction", "abs_tilt")
+    rows = [{"run": grp["run"], "gamma": f"{grp['gamma']:g}", "design": grp["design"],
+             "beds": str(grp["beds"]), "window": f"{w['t0']:g}-{w['t1']:g}",
+             **{m: fmt_interval(*w[m]) for m in measures}}
+            for grp in groups for w in grp["windows"]]
+    return markdown_table(rows, ["run", "gamma", "design", "beds", "window", *measures],
+                          ["run", "Gamma", "design", "beds", "window (s)",
+                           "ratchet towards the final lean (deg/period)", "rectified fraction",
+                           "\\|theta\\| at the window's end (deg)"])
 
 
 def plot_over_time(groups: list[dict[str, Any]], folder: Path) -> list[Path]:

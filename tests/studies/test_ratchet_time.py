@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import numpy as np
 import pytest
@@ -69,5 +70,7 @@ def test_over_time_means_over_beds_and_leaves_out_one_window_runs(tmp_path):
     assert ring[2]["ratchet"][0] == pytest.approx(0.0, abs=1e-6)
     text = rt.over_time_markdown(groups)
     assert text.count("\n| long |") == 6 and "2-3" in text
+    header = text.splitlines()[0]  # eight columns: the pipes of |theta| are escaped
+    assert len(re.findall(r"(?<!\\)\|", header)) == 9
     (path,) = rt.plot_over_time(groups, tmp_path)
     assert path.name == "ratchet_long_G1.png" and path.stat().st_size > 0
