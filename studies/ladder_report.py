@@ -1,25 +1,12 @@
-"""Statistics, tables and figures of the fidelity ladder (:mod:`studies.ladder`).
+"""Tables and figures of the fidelity ladder (:mod:`studies.ladder`): report.md, summary.json, figures/.
 
 Everything is computed from ``<out>/results.csv`` and ``<out>/series/``, from whatever has
-finished: a rung with fewer beds than asked says so in its ``n`` column.
-
-- :func:`rung_values`: one evaluation read at one rung's time (toppled runs: tilt 90 deg);
-- :func:`summarize`: per rung, Gamma and design, mean and 95 % t-interval over beds;
-- :func:`compare`: Kendall tau of the designs' order between two rungs (bootstrap interval over
-  the shared beds) and which orderings significant on the richer rung hold on the cheaper one;
-- :func:`paired_differences`: per design and metric, the cheaper rung minus the richer on the
-  shared beds (t-interval), how many exclude zero and how many designs' intervals overlap, and
-  the difference pooled over the designs (a shift common to all of them);
-- :func:`contrast`: one design minus another (Ring - No-ring) on every rung, paired on its beds;
-- :func:`rectification_summary`: per rung and design, the rectification measure
-  (:mod:`shake_env.rectification`: |ratchet rate| and rectified fraction) and Ring - No-ring;
-- :func:`toppling_analysis`: for each angle, how many buildings passed it and how many came back;
-- :func:`write_report`: ``report.md``, ``summary.json`` and ``figures/*.png`` in the folder.
+finished (:mod:`studies.rungs` reads the stored evaluations, :mod:`studies.ladder_stats`
+compares them); :func:`write_report` writes the folder's report.
 """
 
 from __future__ import annotations
 
-import itertools
 import json
 import math
 from collections import defaultdict
@@ -28,462 +15,21 @@ from typing import Any
 
 import numpy as np
 
-from agents.stats import (
-    fmt_interval,
-    interval,
-    paired_difference,
-    stratified_welch_difference,
-    welch_difference,
-)
+from agents.stats import fmt_interval
 from shake_env.reward import TOPPLED_TILT_DEG as TOPPLED_DEG
 
 from . import ratchet_time
-from .ladder import COMPARISONS, TIME_RUNGS, row_drive, series_file, shares_beds
-
-COMEBACK_DEG = 10.0
-"""A building *came back* from an angle A when its |tilt| later fell below A - COMEBACK_DEG."""
-
-
-def load(out: str | Path) -> tuple[list[dict[str, Any]], Path]:
-    """The stored rows of a ladder folder and its series folder."""
-    from agents.store import ResultsStore
-
-    out = Path(out)
-    return ResultsStore(out / "results.csv").rows, out / "series"
-
-
-def _series(series_dir: Path, eid: str) -> dict[str, np.ndarray] | None:
-    from shake_env.series import load_series
-
-    path = series_dir / series_file(eid)
-    return load_series(path) if path.exists() else None
-
-
-def loss(abs_tilt_deg: float, sink_mm: float) -> float:
-    """The env's default loss, ``-reward`` of :class:`shake_env.RewardConfig` (|theta|/10 + max(h, 0)/10)."""
-    from shake_env import RewardConfig
-
-    rc = RewardConfig()
-    return -rc.scalar(
-        rc.terms({"final_tilt_deg": abs_tilt_deg, "final_sink_mm": sink_mm, "n_particles": 0.0})
-    )
-
-
-def rectification_at(row: dict[str, Any], series: dict[str, Any], t: float) -> dict[str, float]:
-    """``ratchet`` (|median net rotation per period|, deg) and ``rect_fraction`` up to time ``t``.
-
-    From the series' rotation arrays where stored (:func:`shake_env.rectification.measure` on the
-    samples up to ``t``, with the row's ``frequency`` and ``ramp_periods``; a row without
-    those columns is read as 5 Hz with a one-period ramp), else from the row's own metrics when
-    ``t`` is its whole duration;
-    NaN where neither exists (a row without the measure) or no whole period after the ramp.
-    """
-    from shake_env import rectification
-
-    rot = series.get("rotation")
-    nan = {"ratchet": math.nan, "rect_fraction": math.nan}
-    if rot is not None and len(rot.get("t", ())) > 1:
-        keep = rot["t"] <= t + 1e-9
-        freq, ramp = row_drive(row)
-        try:
-            r = rectification.measure(rot["t"][keep], rot["theta_deg"][keep], freq, ramp)
-        except ValueError:
-            return nan
-        return {"ratchet": abs(r.rate_deg_per_period), "rect_fraction": r.fraction}
-    rate = row.get("ratchet_deg_per_period")
-    if rate is None or abs(t - float(row.get("duration", -1.0))) > 1e-9:
-        return nan
-    return {"ratchet": abs(float(rate)), "rect_fraction": float(row.get("rectified_fraction", math.nan))}
-
-
-def rung_values(row: dict[str, Any], series: dict[str, np.ndarray], t: float) -> dict[str, float]:
-    """One evaluation read at shaking time ``t`` (s).
-
-    Returns ``max_tilt`` (max |theta| up to t), ``abs_final_tilt`` (|theta(t)|), ``final_tilt``
-    (signed), ``sink`` (h(t), mm), ``toppled`` (1 when it toppled by t: both tilts are then 90
-    and the sink is the last one sampled), ``loss``, and, where measured, the rectification up to
-    t (:func:`rectification_at`: ``ratchet``, ``rect_fraction``; over the periods before a topple).
-    """
-    rect = {k: v for k, v in rectification_at(row, series, t).items() if not math.isnan(v)}
-    return {**_tilt_sink_at(row, series, t), **rect}
-
-
-def _tilt_sink_at(row: dict[str, Any], series: dict[str, np.ndarray], t: float) -> dict[str, float]:
-    ts, h, th = series["t"], series["h_mm"], series["theta_deg"]
-    tt = row.get("topple_time_s")
-    if row.get("toppled") and tt is not None and not math.isnan(tt) and tt <= t + 1e-9:
-        sink = float(h[-1])
-        return {
-            "wall": 1.0 if stopped_by_wall(row) else 0.0,
-            "max_tilt": TOPPLED_DEG,
-            "abs_final_tilt": TOPPLED_DEG,
-            "final_tilt": math.nan,
-            "sink": sink,
-            "toppled": 1.0,
-            "loss": loss(TOPPLED_DEG, sink),
-        }
-    half = 0.5 * (ts[1] - ts[0]) if len(ts) > 1 else 0.01  # samples sit within a step of k / rate
-    k = int(np.searchsorted(ts, t + half, side="right")) - 1
-    if k < 0 or ts[k] < t - half:
-        raise ValueError(f"{row['eval_id']}: its series ends at {ts[-1]:.3g} s, before t = {t:g} s")
-    th_k, h_k = float(th[k]), float(h[k])
-    return {
-        "max_tilt": float(np.max(np.abs(th[: k + 1]))),
-        "abs_final_tilt": abs(th_k),
-        "final_tilt": th_k,
-        "sink": h_k,
-        "toppled": 0.0,
-        "wall": 0.0,
-        "loss": loss(abs(th_k), h_k),
-    }
-
-
-def read_times(row: dict[str, Any]) -> list[float]:
-    """The rung times of a stored row (its ``read_at``; rows without it: the ladder's time rungs)."""
-    r = row.get("read_at")
-    if isinstance(r, str) and r:
-        return [float(t) for t in json.loads(r)]
-    if isinstance(r, list | tuple):
-        return [float(t) for t in r]
-    return [t for t in TIME_RUNGS if t <= row["duration"] + 1e-9]
-
-
-def bed_id(row: dict[str, Any]) -> str | None:
-    """The row's ``bed_digest`` (which grains it started from: :func:`shake_env.bed_cache.bed_digest`)."""
-    d = row.get("bed_digest")
-    return None if d is None or d == "" else str(d)
-
-
-def rung_table(rows, series_dir: Path) -> dict[tuple[str, float], dict[str, dict[int, dict[str, Any]]]]:
-    """``{(rung, Gamma): {design: {seed: rung_values and "bed": bed_id}}}`` over the finished evaluations."""
-    out: dict = defaultdict(lambda: defaultdict(dict))
-    for row in rows:
-        if row.get("status") != "ok":
-            continue
-        s = _series(series_dir, row["eval_id"])
-        if s is None:
-            continue
-        for t in read_times(row):
-            name = f"{row['run']}@{t:g}s"
-            v: dict[str, Any] = rung_values(row, s, t)
-            v["bed"] = bed_id(row)
-            out[(name, float(row["gamma"]))][row["design_label"]][int(row["seed"])] = v
-    return out
-
-
-METRICS = ("max_tilt", "abs_final_tilt", "sink", "loss")
-
-
-def other_beds(a: dict[str, dict[int, dict[str, Any]]], b: dict[str, dict[int, dict[str, Any]]]) -> int:
-    """How many (design, seed) that both rungs ran started from other grains (unequal ``bed`` digests).
-
-    A bed seed does not name the same grains everywhere: deposition is chaotic, so another
-    machine can deposit another bed for the same seed (docs/physics.md, Determinism). Rows stored
-    without a digest on both sides count as the same bed.
-    """
-    return sum(_unequal_beds(a[d], b[d]) for d in set(a) & set(b))
-
-
-def _unequal_beds(x: dict[int, dict[str, Any]], y: dict[int, dict[str, Any]]) -> int:
-    """How many seeds of both ``{seed: values}`` have unequal ``bed`` digests."""
-    return sum(x[s].get("bed") != y[s].get("bed") for s in set(x) & set(y))
-
-
-def summarize(table) -> list[dict[str, Any]]:
-    """Per (rung, Gamma, design): n beds, n toppled, and (mean, lo, hi) of each of :data:`METRICS`."""
-    out = []
-    for (rung, g), by_design in sorted(table.items()):
-        for d, by_seed in by_design.items():
-            vals = list(by_seed.values())
-            rec = {
-                "rung": rung,
-                "gamma": g,
-                "design": d,
-                "n": len(vals),
-                "toppled": int(sum(v["toppled"] for v in vals)),
-                "wall": int(sum(v["wall"] for v in vals)),
-                "seeds": sorted(by_seed),
-            }
-            for m in METRICS:
-                rec[m] = interval([v[m] for v in vals])
-            out.append(rec)
-    return out
-
-
-def compare(
-    table, rich: str, cheap: str, gamma: float, n_boot: int = 2000, alpha: float = 0.05
-) -> dict[str, Any] | None:
-    """Order of the designs by mean loss on two rungs, on the beds both have for every design.
-
-    Returns ``tau`` (Kendall), its bootstrap 95 % interval (``scipy.stats.bootstrap``, beds
-    resampled jointly for every design and both rungs), the pairs significant on the richer rung
-    (paired t-test on the shared beds, p < ``alpha``) and how many of them the cheaper rung
-    orders the same way (and how many it also finds significant); None when fewer than 3 designs
-    or 3 shared beds. Rungs with independent beds (another box, or rows of a seed that started
-    from other grains: :func:`other_beds`, counted in ``other_beds``; ``paired`` False in the
-    result) are matched by bed number: the resampled pairs are then independent draws of the
-    two rungs, which the bootstrap allows; the significant pairs are tested within each rung,
-    on its beds.
-    """
-    from scipy import stats
-
-    a, b = table.get((rich, gamma)), table.get((cheap, gamma))
-    if not a or not b:
-        return None
-    designs = sorted(set(a) & set(b))
-    if len(designs) < 3:
-        return None
-    seeds = sorted(set.intersection(*[set(a[d]) & set(b[d]) for d in designs]))
-    if len(seeds) < 3:
-        return None
-    n_other = other_beds(a, b)
-    la = np.array([[a[d][s]["loss"] for s in seeds] for d in designs])  # (designs, beds)
-    lb = np.array([[b[d][s]["loss"] for s in seeds] for d in designs])
-
-    def tau_of(idx):
-        idx = np.asarray(idx, dtype=int)
-        return stats.kendalltau(la[:, idx].mean(axis=1), lb[:, idx].mean(axis=1)).statistic
-
-    tau = float(tau_of(np.arange(len(seeds))))
-    lo = hi = math.nan
-    if len(seeds) >= 3 and np.isfinite(tau):
-        res = stats.bootstrap(
-            (np.arange(len(seeds)),),
-            tau_of,
-            n_resamples=n_boot,
-            vectorized=False,
-            method="percentile",
-            random_state=np.random.default_rng(0),
-        )
-        lo, hi = (float(v) for v in res.confidence_interval)
-    pairs = []
-    for i, j in itertools.combinations(range(len(designs)), 2):
-        da, db = la[i] - la[j], lb[i] - lb[j]
-        if np.allclose(da, 0.0):
-            continue
-        p_rich = float(stats.ttest_rel(la[i], la[j]).pvalue)
-        if not p_rich < alpha:
-            continue
-        p_cheap = float(stats.ttest_rel(lb[i], lb[j]).pvalue) if not np.allclose(db, 0.0) else 1.0
-        pairs.append(
-            {
-                "better": designs[i] if da.mean() < 0 else designs[j],
-                "worse": designs[j] if da.mean() < 0 else designs[i],
-                "diff_rich": float(abs(da.mean())),
-                "p_rich": p_rich,
-                "holds": bool(np.sign(da.mean()) == np.sign(db.mean())),
-                "significant_cheap": bool(p_cheap < alpha and np.sign(da.mean()) == np.sign(db.mean())),
-            }
-        )
-    return {
-        "rich": rich,
-        "cheap": cheap,
-        "gamma": gamma,
-        "designs": designs,
-        "seeds": seeds,
-        "paired": shares_beds(rich, cheap) and n_other == 0,
-        "other_beds": n_other,
-        "tau": tau,
-        "tau_lo": lo,
-        "tau_hi": hi,
-        "pairs": pairs,
-        "n_significant": len(pairs),
-        "n_hold": sum(p["holds"] for p in pairs),
-        "n_significant_both": sum(p["significant_cheap"] for p in pairs),
-    }
-
-
-def paired_differences(
-    table, rich: str, cheap: str, gamma: float, min_beds: int = 3, paired: bool | None = None
-) -> dict[str, Any] | None:
-    """``cheap - rich`` per design and metric (:data:`METRICS`), paired on the shared beds.
-
-    Each difference is a mean with its 95 % Student-t interval over the beds both rungs ran
-    for that design (designs with fewer than ``min_beds`` shared beds are left out). A
-    difference is *significant* when its interval excludes 0 (the paired t-test at 5 %; with
-    ``k`` tests about ``0.05 k`` are significant by chance). ``overlap`` counts the designs and
-    metrics whose two 95 % intervals of the mean overlap. ``pooled`` is, per metric, the
-    difference over every shared (design, bed): a shift common to the designs, which the
-    per-design test has too few beds to see. None when no design has ``min_beds`` shared beds.
-
-    Rungs that do not share beds have nothing to pair on: another box
-    (:func:`studies.ladder.shares_beds`), or rows of the same seeds that started from other
-    grains (:func:`other_beds`: another machine deposited them); ``paired=None`` asks both.
-    There each difference is the difference of the two means with Welch's interval over all
-    the beds each ran (``min_beds`` on each side),
-    and ``pooled`` is the mean over designs of those differences
-    (:func:`agents.stats.stratified_welch_difference`). ``paired`` in the result says which.
-    """
-    a, b = table.get((rich, gamma)), table.get((cheap, gamma))
-    if not a or not b:
-        return None
-    n_other = other_beds(a, b)
-    if paired is None:
-        paired = shares_beds(rich, cheap) and n_other == 0
-    per, pooled = [], {m: [] for m in METRICS}
-    for d in sorted(set(a) & set(b)):
-        if paired:
-            seeds_a = seeds_b = sorted(set(a[d]) & set(b[d]))
-        else:
-            seeds_a, seeds_b = sorted(a[d]), sorted(b[d])
-        if min(len(seeds_a), len(seeds_b)) < min_beds:
-            continue
-        for m in METRICS:
-            da = {s: a[d][s][m] for s in seeds_a}
-            db = {s: b[d][s][m] for s in seeds_b}
-            if paired:
-                mean, lo, hi, n = paired_difference(db, da)
-                pooled[m] += [db[s] - da[s] for s in seeds_a]
-            else:
-                (mean, lo, hi), n = welch_difference(db.values(), da.values()), min(len(da), len(db))
-                pooled[m].append((list(db.values()), list(da.values())))
-            ia, ib = interval(da.values()), interval(db.values())
-            per.append({"design": d, "metric": m, "diff": (mean, lo, hi), "beds": n,
-                        "beds_rich": len(da), "beds_cheap": len(db),
-                        "overlap": bool(ia[1] <= ib[2] and ib[1] <= ia[2]),
-                        "significant": bool(lo > 0 or hi < 0)})
-    if not per:
-        return None
-    sig = [r for r in per if r["significant"]]
-    return {
-        "rich": rich,
-        "cheap": cheap,
-        "gamma": gamma,
-        "paired": paired,
-        "other_beds": n_other,
-        "designs": sorted({r["design"] for r in per}),
-        "n_tests": len(per),
-        "n_significant": len(sig),
-        "n_overlap": sum(r["overlap"] for r in per),
-        "significant": sig,
-        "per_design": per,
-        "pooled": {m: ((*interval(v), len(v)) if paired else stratified_welch_difference(v))
-                   for m, v in pooled.items()},
-    }
-
-
-def contrast(
-    table, design: str = "ring", reference: str = "no-ring", min_beds: int = 2
-) -> list[dict[str, Any]]:
-    """``design - reference`` on every (rung, Gamma) where both ran on ``min_beds`` shared beds.
-
-    Per metric (:data:`METRICS`): mean and 95 % t-interval of the paired difference. This is
-    the study's foundation effect (the Ring against the flat base) rung by rung: whether a
-    rung shows it is the question the building-mass and box rungs answer. Where some of the
-    shared seeds started from other grains for the two designs (:func:`other_beds`), the
-    difference is unpaired (Welch's, over all the beds each ran) and ``paired`` is False.
-    """
-    out = []
-    for (rung, g), by_design in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if design not in by_design or reference not in by_design:
-            continue
-        seeds = sorted(set(by_design[design]) & set(by_design[reference]))
-        if len(seeds) < min_beds:
-            continue
-        xs, ys = by_design[design], by_design[reference]
-        paired = _unequal_beds(xs, ys) == 0
-        rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(seeds), "paired": paired}
-        for m in METRICS:
-            if paired:
-                rec[m] = paired_difference({s: xs[s][m] for s in seeds}, {s: ys[s][m] for s in seeds})[:3]
-            else:
-                rec[m] = welch_difference([v[m] for v in xs.values()], [v[m] for v in ys.values()])
-        out.append(rec)
-    return out
-
-
-RECTIFICATION = ("ratchet", "rect_fraction")
-"""The rectification measures of :func:`rung_values`."""
-
-
-def rectification_summary(table, design: str = "ring", reference: str = "no-ring") -> list[dict[str, Any]]:
-    """Per (rung, Gamma) where both designs have the measure: each one's mean [95 % t] and the difference.
-
-    ``ratchet``: |median net rotation per period after the ramp| (deg/period); ``rect_fraction``:
-    how much of each period's outward rotation the period turns back (1 = all). The difference
-    ``design - reference`` is paired on shared beds of equal digest, else Welch's.
-    """
-    out = []
-    for (rung, g), by_design in sorted(table.items(), key=lambda kv: (kv[0][1], kv[0][0])):
-        if design not in by_design or reference not in by_design:
-            continue
-        xs, ys = by_design[design], by_design[reference]
-        if not any("ratchet" in v for v in xs.values()):
-            continue
-        rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(set(xs) & set(ys))}
-        seeds = sorted(set(xs) & set(ys))
-        paired = _unequal_beds(xs, ys) == 0 and len(seeds) >= 2
-        rec["paired"] = paired
-        for m in RECTIFICATION:
-            x = {s: v.get(m, math.nan) for s, v in xs.items()}
-            y = {s: v.get(m, math.nan) for s, v in ys.items()}
-            rec[f"{design}_{m}"] = interval(list(x.values()))
-            rec[f"{reference}_{m}"] = interval(list(y.values()))
-            if paired:
-                rec[f"diff_{m}"] = paired_difference({s: x[s] for s in seeds}, {s: y[s] for s in seeds})[:3]
-            else:
-                rec[f"diff_{m}"] = welch_difference(list(x.values()), list(y.values()))
-        out.append(rec)
-    return out
-
-
-def rectification_markdown(recs: list[dict[str, Any]], design: str = "ring",
-                           reference: str = "no-ring") -> str:
-    """The table of :func:`rectification_summary`."""
-    heads = ["Gamma", "rung", "beds", f"{reference} ratchet (abs, deg/period)", f"{design} ratchet",
-             f"{design} - {reference} ratchet", f"{reference} rectified fraction", f"{design} fraction",
-             f"{design} - {reference} fraction"]
-    rows = [[f"{r['gamma']:g}", r["rung"], f"{r['beds']}" + ("" if r["paired"] else " (Welch)"),
-             _ci(r[f"{reference}_ratchet"]), _ci(r[f"{design}_ratchet"]), _ci(r["diff_ratchet"]),
-             _ci(r[f"{reference}_rect_fraction"]), _ci(r[f"{design}_rect_fraction"]),
-             _ci(r["diff_rect_fraction"])] for r in recs]
-    return _markdown(heads, rows)
-
-
-def toppling_analysis(rows, series_dir: Path, angles=tuple(range(10, 81, 5))) -> list[dict[str, Any]]:
-    """For each angle A: evaluations whose |tilt| passed A, and how many came back below A - 10 deg.
-
-    A run stopped past the ladder's stop angle has not come back. A run stopped because the
-    building touched a side wall is left out: there the wall, not the soil, ended its fall.
-    """
-    runs = []
-    for row in rows:
-        if row.get("status") != "ok" or stopped_by_wall(row):
-            continue
-        s = _series(series_dir, row["eval_id"])
-        if s is not None:
-            runs.append((row, np.abs(s["theta_deg"])))
-    out = []
-    for a in angles:
-        passed = back = 0
-        worst = []
-        for row, th in runs:
-            above = np.nonzero(th >= a)[0]
-            if len(above) == 0:
-                continue
-            passed += 1
-            later = th[above[0] :]
-            if later.min() < a - COMEBACK_DEG:
-                back += 1
-                worst.append(f"{row['eval_id']} (max {th.max():.0f}, later {later.min():.0f})")
-        out.append({"angle": a, "passed": passed, "came_back": back, "examples": worst[:3]})
-    return out
-
-
-def stopped_by_wall(row: dict[str, Any]) -> bool:
-    """Whether a toppled run was stopped by a side wall (below the ladder's stop angle)."""
-    return bool(row.get("toppled")) and row.get("max_tilt_deg", 0.0) < row.get("stop_tilt_deg", 90.0) - 1e-9
-
-
-def toppling_angle(analysis: list[dict[str, Any]], min_passed: int = 5) -> float | None:
-    """The smallest angle A with at least ``min_passed`` buildings past it and no comeback from A or above."""
-    found = None
-    for rec in reversed(analysis):
-        if rec["came_back"]:
-            break
-        if rec["passed"] >= min_passed:
-            found = float(rec["angle"])
-    return found
+from .ladder import COMPARISONS, shares_beds
+from .ladder_stats import (
+    compare,
+    contrast,
+    paired_differences,
+    rectification_summary,
+    summarize,
+    toppling_analysis,
+    toppling_angle,
+)
+from .rungs import METRICS, load, rung_table, stored_series
 
 
 # ------------------------------------------------------------------------------ output
@@ -616,6 +162,19 @@ def contrast_markdown(recs: list[dict[str, Any]], design: str = "ring", referenc
                              + [_ci(r[m]) for m in METRICS] for r in recs])
 
 
+def rectification_markdown(recs: list[dict[str, Any]], design: str = "ring",
+                           reference: str = "no-ring") -> str:
+    """The table of :func:`rectification_summary`."""
+    heads = ["Gamma", "rung", "beds", f"{reference} ratchet (abs, deg/period)", f"{design} ratchet",
+             f"{design} - {reference} ratchet", f"{reference} rectified fraction", f"{design} fraction",
+             f"{design} - {reference} fraction"]
+    rows = [[f"{r['gamma']:g}", r["rung"], f"{r['beds']}" + ("" if r["paired"] else " (Welch)"),
+             _ci(r[f"{reference}_ratchet"]), _ci(r[f"{design}_ratchet"]), _ci(r["diff_ratchet"]),
+             _ci(r[f"{reference}_rect_fraction"]), _ci(r[f"{design}_rect_fraction"]),
+             _ci(r["diff_rect_fraction"])] for r in recs]
+    return _markdown(heads, rows)
+
+
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
     """What ran: per run and Gamma, finished / failed / planned evaluations (the manifest's ``planned``)."""
     n_all = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
@@ -657,7 +216,7 @@ def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
     groups: dict = defaultdict(lambda: defaultdict(list))
     for row in rows:
         if row.get("status") == "ok":
-            s = _series(series_dir, row["eval_id"])
+            s = stored_series(series_dir, row["eval_id"])
             if s is not None:
                 groups[(row["run"], float(row["gamma"]))][row["design_label"]].append((row, s))
     paths = []
@@ -737,7 +296,7 @@ def write_report(out: str | Path) -> list[Path]:
     diffs = [c for case in cases if (c := paired_differences(table, *case)) is not None]
     ring = contrast(table)
     rect = rectification_summary(table)
-    over = ratchet_time.over_time(rows, lambda eid: _series(series_dir, eid))
+    over = ratchet_time.over_time(rows, lambda eid: stored_series(series_dir, eid))
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)
     figs = out / "figures"

@@ -1,6 +1,6 @@
 """Rectification over the shaking time: the ratchet and the rectified fraction per window of a run.
 
-The ladder report's rectification table (:func:`studies.ladder_report.rectification_summary`)
+The ladder report's rectification table (:func:`studies.ladder_stats.rectification_summary`)
 measures each run from the start of the shaking up to a time rung, so a run shaken 4 s gives
 cumulative summaries. This module splits a run into consecutive windows (1 s by default, five
 periods at 5 Hz) so a reader sees *when* a body ratchets: whether the Ring's steps stop once it

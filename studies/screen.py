@@ -360,10 +360,11 @@ def _last_second(rows, series_dir: Path) -> list[str]:
     A body that rectifies holds a ratchet near 0 in every window; the cumulative measure of the
     points table can hide a ratchet that stops or starts late.
     """
-    from .ladder_report import _series
     from .ratchet_time import over_time
+    from .rungs import stored_series
 
-    groups = [g for g in over_time(rows, lambda eid: _series(series_dir, eid)) if g["design"] == "no-ring"]
+    groups = [g for g in over_time(rows, lambda eid: stored_series(series_dir, eid))
+              if g["design"] == "no-ring"]
     if not groups:
         return []
     last = [(g["run"], g["windows"][-1]["ratchet"]) for g in groups]

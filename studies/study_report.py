@@ -293,7 +293,7 @@ def long_table(folder: Path, rows, times=(1.0, 2.0, 4.0, 8.0)) -> str:
     """
     from agents.stats import fmt_interval, interval
 
-    from .ladder_report import rung_values
+    from .rungs import rung_values
 
     body = []
     for (label, g), rs in _groups(rows).items():
@@ -318,7 +318,7 @@ def long_table(folder: Path, rows, times=(1.0, 2.0, 4.0, 8.0)) -> str:
 
 def long_pair_table(folder: Path, rows, pair=("Ring", "No-ring"), times=(1.0, 2.0, 4.0, 8.0)) -> str:
     """The long subset: ``a - b`` on shared beds at each reading time (mean [95 % t-CI])."""
-    from .ladder_report import rung_values
+    from .rungs import rung_values
 
     groups = _groups(rows)
     body = []

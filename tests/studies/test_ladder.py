@@ -13,8 +13,9 @@ from shake_cli import main as cli_main
 from shake_env import Design, Scenario, evaluate
 from shake_env.bed_cache import bed_digest, bed_history
 from shake_env.design import default_aspect_ratio_range
-from studies import ladder
+from studies import ladder, rungs
 from studies import ladder_report as lr
+from studies import ladder_stats as ls
 
 TINY = dem.get_preset("tiny")
 
@@ -39,8 +40,8 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     c = ladder.run_ladder(["long", "short"], **kw)
     assert c == {"planned": 4, "skipped": 0, "ok": 4, "failed": 0}
     assert ladder.run_ladder(["long", "short"], **kw)["skipped"] == 4  # resumed: nothing re-run
-    rows, series = lr.load(out)
-    t = lr.rung_table(rows, series)
+    rows, series = rungs.load(out)
+    t = rungs.rung_table(rows, series)
     for d in designs:
         at = t[("long@0.1s", 1.0)][d][0]
         short = evaluate(
@@ -165,19 +166,19 @@ def test_compare_known_orders():
     same = {d: list(m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
     rev = {d: list(5.0 - m + 0.1 * rng.standard_normal(6)) for d, m in means.items()}
     table = {**_table(rich, "rich"), **_table(same, "same"), **_table(rev, "rev")}
-    c = lr.compare(table, "rich", "same", 1.0)
+    c = ls.compare(table, "rich", "same", 1.0)
     assert c["tau"] == pytest.approx(1.0) and c["n_significant"] == 6 and c["n_hold"] == 6
     assert c["tau_lo"] <= 1.0 <= c["tau_hi"] + 1e-12
-    r = lr.compare(table, "rich", "rev", 1.0)
+    r = ls.compare(table, "rich", "rev", 1.0)
     assert r["tau"] == pytest.approx(-1.0) and r["n_hold"] == 0 and r["n_significant"] == 6
     # too few shared beds or designs: no comparison
-    assert lr.compare(_table({k: v[:2] for k, v in rich.items()}, "x") | table, "x", "rich", 1.0) is None
-    assert lr.compare(table, "rich", "missing", 1.0) is None
+    assert ls.compare(_table({k: v[:2] for k, v in rich.items()}, "x") | table, "x", "rich", 1.0) is None
+    assert ls.compare(table, "rich", "missing", 1.0) is None
 
 
 def _full_table(values, rung):
     """``{(rung, 1): {design: {seed: {metric: v}}}}`` with the same value for every metric."""
-    return {(rung, 1.0): {d: {s: dict.fromkeys(lr.METRICS, v) for s, v in enumerate(vals)}
+    return {(rung, 1.0): {d: {s: dict.fromkeys(rungs.METRICS, v) for s, v in enumerate(vals)}
                           for d, vals in values.items()}}
 
 
@@ -187,18 +188,18 @@ def test_paired_differences_see_a_shift_and_not_noise():
     rich = {d: list(m + spread) for d, m in {"a": 1.0, "b": 5.0, "c": 9.0}.items()}
     shifted = {d: [v + 1.0 + 0.01 * rng.standard_normal() for v in vals] for d, vals in rich.items()}
     table = {**_full_table(rich, "rich"), **_full_table(rich, "same"), **_full_table(shifted, "up")}
-    up = lr.paired_differences(table, "rich", "up", 1.0)
+    up = ls.paired_differences(table, "rich", "up", 1.0)
     assert up["n_tests"] == 12 and up["n_significant"] == 12  # 3 designs x 4 metrics, all +1
     m, lo, hi, n = up["pooled"]["loss"]
     assert n == 18 and m == pytest.approx(1.0, abs=0.01) and lo > 0.9 and hi < 1.1
     # a shift of 1 against a bed-to-bed spread of 1.1: the paired test sees it, the two means'
     # intervals (half-width 1.18 on 6 beds) still overlap
     assert up["n_overlap"] == 12
-    same = lr.paired_differences(table, "rich", "same", 1.0)
+    same = ls.paired_differences(table, "rich", "same", 1.0)
     assert same["n_significant"] == 0 and same["pooled"]["sink"][0] == 0.0
     few = _full_table({d: v[:2] for d, v in rich.items()}, "few")
-    assert lr.paired_differences({**table, **few}, "rich", "few", 1.0) is None
-    assert lr.paired_differences(table, "rich", "missing", 1.0) is None
+    assert ls.paired_differences({**table, **few}, "rich", "few", 1.0) is None
+    assert ls.paired_differences(table, "rich", "missing", 1.0) is None
 
 
 def test_rungs_in_other_boxes_are_compared_unpaired():
@@ -244,8 +245,8 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     rich = {"a": [1.0, 2.0, 3.5, 2.5], "b": [5.0, 6.5, 6.0, 4.0]}
     cheap = {"a": [2.0, 2.5, 4.5, 3.0, 2.0], "b": [6.0, 7.5, 6.5, 5.5, 6.0]}
     table = {**_full_table(rich, "rich"), **_full_table(cheap, "cheap")}
-    un = lr.paired_differences(table, "rich", "cheap", 1.0, paired=False)
-    pa = lr.paired_differences(table, "rich", "cheap", 1.0)
+    un = ls.paired_differences(table, "rich", "cheap", 1.0, paired=False)
+    pa = ls.paired_differences(table, "rich", "cheap", 1.0)
     assert not un["paired"] and pa["paired"]
     rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
     ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
@@ -276,13 +277,13 @@ def test_rows_on_other_grains_are_compared_unpaired():
         for by_seed in table[(rung, 1.0)].values():
             for s, v in by_seed.items():
                 v["bed"] = f"sha256:{s}"
-    assert lr.paired_differences(table, "rich", "cheap", 1.0)["paired"]
-    assert lr.compare(table, "rich", "cheap", 1.0)["paired"]
+    assert ls.paired_differences(table, "rich", "cheap", 1.0)["paired"]
+    assert ls.compare(table, "rich", "cheap", 1.0)["paired"]
     for by_seed in table[("cheap", 1.0)].values():
         by_seed[2]["bed"] = "sha256:elsewhere"
-    assert lr.other_beds(table[("rich", 1.0)], table[("cheap", 1.0)]) == 3  # bed 2 of each design
-    assert not lr.compare(table, "rich", "cheap", 1.0)["paired"]
-    un = lr.paired_differences(table, "rich", "cheap", 1.0)
+    assert ls.other_beds(table[("rich", 1.0)], table[("cheap", 1.0)]) == 3  # bed 2 of each design
+    assert not ls.compare(table, "rich", "cheap", 1.0)["paired"]
+    un = ls.paired_differences(table, "rich", "cheap", 1.0)
     assert not un["paired"] and un["other_beds"] == 3
     rec = next(r for r in un["per_design"] if r["design"] == "a" and r["metric"] == "loss")
     ref = stats.ttest_ind(cheap["a"], rich["a"], equal_var=False).confidence_interval()
@@ -292,7 +293,7 @@ def test_rows_on_other_grains_are_compared_unpaired():
     ring = {"ring": [3.0, 5.0, 4.0, 9.0], "no-ring": [1.0, 2.0, 2.5, 2.0]}
     t2 = _full_table(ring, "r1")
     t2[("r1", 1.0)]["ring"][3]["bed"] = "sha256:elsewhere"
-    (rec,) = lr.contrast(t2)
+    (rec,) = ls.contrast(t2)
     ref = stats.ttest_ind(ring["ring"], ring["no-ring"], equal_var=False).confidence_interval()
     assert not rec["paired"] and rec["loss"][1:] == pytest.approx((ref.low, ref.high))
     assert "4 (other grains: Welch)" in lr.contrast_markdown([rec])
@@ -303,7 +304,7 @@ def test_contrast_is_the_paired_difference_on_every_rung():
     flat = [1.0, 2.0, 2.5, 2.0]
     table = {**_full_table({"ring": ring, "no-ring": flat}, "r1"), **_full_table({"ring": ring[:1],
                                                                                    "no-ring": flat}, "r2")}
-    (rec,) = lr.contrast(table)  # r2 has one shared bed: left out
+    (rec,) = ls.contrast(table)  # r2 has one shared bed: left out
     d = np.subtract(ring, flat)
     ref = stats.t.interval(0.95, 3, loc=d.mean(), scale=stats.sem(d))
     assert rec["rung"] == "r1" and rec["beds"] == 4
@@ -323,7 +324,7 @@ def test_rung_values_and_toppling_analysis(tmp_path):
     back = 30.0 * np.sin(np.pi * t / 2)  # up to 30 deg at t = 1, back to 0
     fell = np.minimum(90.0 * t, 80.0)
     row = {"eval_id": "r/G1/x/s0", "toppled": 0.0, "status": "ok", "duration": 2.0}
-    v = lr.rung_values(row, {"t": t, "h_mm": t, "theta_deg": back}, 1.0)
+    v = rungs.rung_values(row, {"t": t, "h_mm": t, "theta_deg": back}, 1.0)
     assert v["max_tilt"] == pytest.approx(30.0) and v["sink"] == pytest.approx(1.0)
     assert v["loss"] == pytest.approx(30 / 10 + 1 / 10)
     k = np.searchsorted(t, 80 / 90) + 1
@@ -336,18 +337,18 @@ def test_rung_values_and_toppling_analysis(tmp_path):
         "max_tilt_deg": 80.0,
         "stop_tilt_deg": 80.0,
     }
-    v = lr.rung_values(top, {"t": t[:k], "h_mm": t[:k], "theta_deg": fell[:k]}, 2.0)
+    v = rungs.rung_values(top, {"t": t[:k], "h_mm": t[:k], "theta_deg": fell[:k]}, 2.0)
     assert v["toppled"] == 1.0 and v["abs_final_tilt"] == 90.0 and v["max_tilt"] == 90.0
     (tmp_path / "series").mkdir()
     rows = [row, top, {**top, "eval_id": "r/G1/z/s0", "max_tilt_deg": 40.0}]  # the last: stopped by a wall
     np.savez(tmp_path / "series" / "r__G1__x__s0.npz", t=t, h_mm=t, theta_deg=back)
     np.savez(tmp_path / "series" / "r__G1__y__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k])
     np.savez(tmp_path / "series" / "r__G1__z__s0.npz", t=t[:k], h_mm=t[:k], theta_deg=fell[:k] / 2)
-    a = {r["angle"]: r for r in lr.toppling_analysis(rows, tmp_path / "series")}
+    a = {r["angle"]: r for r in ls.toppling_analysis(rows, tmp_path / "series")}
     assert a[30]["passed"] == 2 and a[30]["came_back"] == 1  # the wall-stopped run is left out
     assert a[35]["passed"] == 1 and a[35]["came_back"] == 0
-    assert lr.toppling_angle(list(a.values()), min_passed=1) == 35.0
-    assert lr.toppling_angle(list(a.values()), min_passed=2) is None
+    assert ls.toppling_angle(list(a.values()), min_passed=1) == 35.0
+    assert ls.toppling_angle(list(a.values()), min_passed=2) is None
 
 
 def test_cli_errors(tmp_path, capsys):
@@ -400,7 +401,8 @@ def test_rectification_reads_rows_stored_before_the_drive_columns():
     rot = {"t": t, "theta_deg": theta}
     new = {"frequency": 5.0, "ramp_periods": 1.0, "duration": 2.0}
     old = {"frequency": None, "ramp_periods": None, "duration": 2.0}
-    a, b = lr.rectification_at(new, {"rotation": rot}, 2.0), lr.rectification_at(old, {"rotation": rot}, 2.0)
+    a = rungs.rectification_at(new, {"rotation": rot}, 2.0)
+    b = rungs.rectification_at(old, {"rotation": rot}, 2.0)
     assert a == b and a["ratchet"] == pytest.approx(2.0, abs=0.2)
-    other = lr.rectification_at({**new, "frequency": 2.5}, {"rotation": rot}, 2.0)
+    other = rungs.rectification_at({**new, "frequency": 2.5}, {"rotation": rot}, 2.0)
     assert other != a  # the stored frequency is read when there is one
