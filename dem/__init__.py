@@ -88,11 +88,33 @@ def _engine_hash() -> str:
     return h.hexdigest()[:16]
 
 
-ENGINE_HASH = _engine_hash()
+CODE_HASH = _engine_hash()
 """Hash of the engine's source: changes whenever a kernel or the preparation protocol does."""
 
+BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
+    # flat views of the (N, 2) arrays in the step's loops (the grain loop vectorises)
+    "4aefe1f036fa279e": ("4dda17ae0338b564", "ba139af360d25c33ca7a384fc2723ca6e50219ca"),
+}
+"""Engine sources declared to compute an earlier engine's trajectories bit for bit.
+
+``{CODE_HASH: (ENGINE_HASH of the earlier engine, a git revision of it)}``. A change that only
+makes the kernels faster (the same operations on the same numbers, in the same order) keeps
+the earlier engine's identity, so settled beds, checkpoints and stored rows stay valid. An
+entry is a claim that ``python -m dem.bench.ab check REVISION WORKTREE`` proves on both
+force passes; ``tests/dem/test_engine_identity.py`` reruns that check. A code change without
+an entry gets a new identity, as any change that moves a trajectory must.
+"""
+
+ENGINE_HASH = BITWISE_EQUIVALENT[CODE_HASH][0] if CODE_HASH in BITWISE_EQUIVALENT else CODE_HASH
+"""Which trajectories the engine computes: settled-bed caches, checkpoints and stored rows key on it.
+
+:data:`CODE_HASH`, or the earlier engine's hash where :data:`BITWISE_EQUIVALENT` declares the
+code bitwise equivalent to it.
+"""
+
 __all__ = [
-    "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams", "DemError", "DisplacementSeries",
+    "BITWISE_EQUIVALENT", "CODE_HASH", "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams",
+    "DemError", "DisplacementSeries",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",

@@ -5,9 +5,12 @@ keys a function on its own file only and does not notice edits to a cached calle
 *another* file, so keeping the call chain in one file keeps the cache honest.
 
 Conventions (quasi-2D, the x-z plane):
-- Particle arrays are structure-of-arrays, float64: ``pos[N, 2]``, ``vel[N, 2]``,
+- Particle arrays are structure-of-arrays, float64, C-contiguous: ``pos[N, 2]``, ``vel[N, 2]``,
   ``omega[N]`` (rotation rate about the normal axis, counter-clockwise positive when x is to
-  the right and z up), ``force[N, 2]``, ``torque[N]``.
+  the right and z up), ``force[N, 2]``, ``torque[N]``. The step's loops index the (N, 2)
+  arrays through flat views (``pos.reshape(-1)[2 i]`` is ``pos[i, 0]``): the row stride is
+  then a compile-time constant, so the grain loop vectorises and the pair loops compute no
+  stride products.
 - Grains come first (indices ``0 .. ng-1``), then the outer particles of rigid bodies
   (``ng .. N-1``, ``body[i] >= 0``). Body members carry ``inv_mass = 0``: they are moved by
   their body.
@@ -121,6 +124,7 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
         (nl_j, nl_hist, nl_fn, nl_ft): the new list's arrays (grown if needed).
     """
     n = pos.shape[0]
+    pos_f = pos.reshape(-1)  # a flat view: the (N, 2) rows at a known stride
     rmax = 0.0
     xmin = np.inf
     xmax = -np.inf
@@ -129,8 +133,8 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
     for i in range(n):
         if radius[i] > rmax:
             rmax = radius[i]
-        x = pos[i, 0]
-        z = pos[i, 1]
+        x = pos_f[2 * i]
+        z = pos_f[2 * i + 1]
         xmin = min(xmin, x)
         xmax = max(xmax, x)
         zmin = min(zmin, z)
@@ -142,8 +146,8 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
     cid = np.empty(n, np.int64)
     counts = np.zeros(ncx * ncz + 1, np.int64)
     for i in range(n):
-        cx = min(int((pos[i, 0] - xmin) * inv), ncx - 1)
-        cz = min(int((pos[i, 1] - zmin) * inv), ncz - 1)
+        cx = min(int((pos_f[2 * i] - xmin) * inv), ncx - 1)
+        cz = min(int((pos_f[2 * i + 1] - zmin) * inv), ncz - 1)
         c = cz * ncx + cx
         cid[i] = c
         counts[c + 1] += 1
@@ -164,8 +168,8 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
     m = 0
     for i in range(n):
         new_start[i] = m
-        xi = pos[i, 0]
-        zi = pos[i, 1]
+        xi = pos_f[2 * i]
+        zi = pos_f[2 * i + 1]
         ri = radius[i]
         bi = body[i]
         c = cid[i]
@@ -181,8 +185,8 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
                     ju = np.uint64(j)  # unsigned index: no negative-index wraparound code
                     if bi >= 0 and body[ju] == bi:
                         continue
-                    dx = xi - pos[ju, 0]
-                    dz = zi - pos[ju, 1]
+                    dx = xi - pos_f[ju + ju]
+                    dz = zi - pos_f[ju + ju + np.uint64(1)]
                     cut = ri + radius[ju] + skin
                     if dx * dx + dz * dz < cut * cut:
                         if m == cap:
@@ -251,19 +255,22 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
         (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
     """
     n = pos.shape[0]
+    pos_f = pos.reshape(-1)  # flat views: the (N, 2) rows at a known stride
+    vel_f = vel.reshape(-1)
+    force_f = force.reshape(-1)
     for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+        force_f[2 * i] = 0.0
+        force_f[2 * i + 1] = 0.0
         torque[i] = 0.0
     max_ovr = 0.0
     arg = -1
     xr = xw + box_w
     for i in range(n):
-        xi = pos[i, 0]
-        zi = pos[i, 1]
+        xi = pos_f[2 * i]
+        zi = pos_f[2 * i + 1]
         ri = radius[i]
-        vxi = vel[i, 0]
-        vzi = vel[i, 1]
+        vxi = vel_f[2 * i]
+        vzi = vel_f[2 * i + 1]
         wi = omega[i]
         mi = cmass[i]
         fxi = 0.0
@@ -310,8 +317,8 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
                 ti -= ri * ft
         for k in range(nl_start[i], nl_start[i + 1]):
             j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
-            dx = xi - pos[j, 0]
-            dz = zi - pos[j, 1]
+            dx = xi - pos_f[j + j]
+            dz = zi - pos_f[j + j + np.uint64(1)]
             rj = radius[j]
             rs = ri + rj
             rsq = dx * dx + dz * dz
@@ -327,8 +334,8 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
             if delta > max_ovr * rmin:
                 max_ovr = delta / rmin
                 arg = i
-            vrx = vxi - vel[j, 0]
-            vrz = vzi - vel[j, 1]
+            vrx = vxi - vel_f[j + j]
+            vrz = vzi - vel_f[j + j + np.uint64(1)]
             vn = vrx * nx + vrz * nz
             vt = vrz * nx - vrx * nz - (ri * wi + rj * omega[j])
             mj = cmass[j]
@@ -346,11 +353,11 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
             fxi += fx
             fzi += fz
             ti -= ri * ft
-            force[j, 0] -= fx
-            force[j, 1] -= fz
+            force_f[j + j] -= fx
+            force_f[j + j + np.uint64(1)] -= fz
             torque[j] -= rj * ft
-        force[i, 0] += fxi
-        force[i, 1] += fzi
+        force_f[2 * i] += fxi
+        force_f[2 * i + 1] += fzi
         torque[i] += ti
     return max_ovr, arg
 
@@ -370,9 +377,12 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
         (max_overlap_ratio, particle): the largest ``delta / min(r_i, r_j)`` and where.
     """
     n = pos.shape[0]
+    pos_f = pos.reshape(-1)  # flat views: the (N, 2) rows at a known stride
+    vel_f = vel.reshape(-1)
+    force_f = force.reshape(-1)
     for i in range(n):
-        force[i, 0] = 0.0
-        force[i, 1] = 0.0
+        force_f[2 * i] = 0.0
+        force_f[2 * i + 1] = 0.0
         torque[i] = 0.0
     max_ovr = 0.0
     arg = -1
@@ -385,11 +395,11 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
     cdz = np.empty(n)
     crsq = np.empty(n)
     for i in range(n):
-        xi = pos[i, 0]
-        zi = pos[i, 1]
+        xi = pos_f[2 * i]
+        zi = pos_f[2 * i + 1]
         ri = radius[i]
-        vxi = vel[i, 0]
-        vzi = vel[i, 1]
+        vxi = vel_f[2 * i]
+        vzi = vel_f[2 * i + 1]
         wi = omega[i]
         mi = cmass[i]
         fxi = 0.0
@@ -439,8 +449,8 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
         m = 0
         for k in range(nl_start[i], nl_start[i + 1]):
             j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
-            dx = xi - pos[j, 0]
-            dz = zi - pos[j, 1]
+            dx = xi - pos_f[j + j]
+            dz = zi - pos_f[j + j + np.uint64(1)]
             rs = ri + radius[j]
             rsq = dx * dx + dz * dz
             touch = rsq < rs * rs
@@ -470,8 +480,8 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
             if delta > max_ovr * rmin:
                 max_ovr = delta / rmin
                 arg = i
-            vrx = vxi - vel[j, 0]
-            vrz = vzi - vel[j, 1]
+            vrx = vxi - vel_f[j + j]
+            vrz = vzi - vel_f[j + j + np.uint64(1)]
             vn = vrx * nx + vrz * nz
             vt = vrz * nx - vrx * nz - (ri * wi + rj * omega[j])
             mj = cmass[j]
@@ -489,11 +499,11 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
             fxi += fx
             fzi += fz
             ti -= ri * ft
-            force[j, 0] -= fx
-            force[j, 1] -= fz
+            force_f[j + j] -= fx
+            force_f[j + j + np.uint64(1)] -= fz
             torque[j] -= rj * ft
-        force[i, 0] += fxi
-        force[i, 1] += fzi
+        force_f[2 * i] += fxi
+        force_f[2 * i + 1] += fzi
         torque[i] += ti
     return max_ovr, arg
 
@@ -566,6 +576,11 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
     lim = 0.25 * skin * skin
     max_seen = 0.0
     rebuilds = 0
+    # flat views of the (N, 2) arrays: a known stride lets the grain loop vectorise
+    pos_f = pos.reshape(-1)
+    vel_f = vel.reshape(-1)
+    force_f = force.reshape(-1)
+    xref_f = xref.reshape(-1)
     for step in range(n_steps):
         need = False
         # second half kick of the previous step (skipped on entry, where velocities are
@@ -573,12 +588,14 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
         # roundings as two separate passes, so results do not depend on chunking.
         first = step == 0
         for i in range(ng):
+            ix = 2 * i
+            iz = ix + 1
             im = inv_mass[i]
-            ax = force[i, 0] * im + gx
-            az = force[i, 1] * im + gz
+            ax = force_f[ix] * im + gx
+            az = force_f[iz] * im + gz
             aw = torque[i] * inv_inertia[i]
-            vx = vel[i, 0]
-            vz = vel[i, 1]
+            vx = vel_f[ix]
+            vz = vel_f[iz]
             w = omega[i]
             if not first:
                 vx += h * ax
@@ -587,17 +604,16 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
             vx += h * ax
             vz += h * az
             w += h * aw
-            vel[i, 0] = vx
-            vel[i, 1] = vz
+            vel_f[ix] = vx
+            vel_f[iz] = vz
             omega[i] = w
-            x = pos[i, 0] + dt * vx
-            z = pos[i, 1] + dt * vz
-            pos[i, 0] = x
-            pos[i, 1] = z
-            dx = x - xref[i, 0]
-            dz = z - xref[i, 1]
-            if not (dx * dx + dz * dz < lim):
-                need = True
+            x = pos_f[ix] + dt * vx
+            z = pos_f[iz] + dt * vz
+            pos_f[ix] = x
+            pos_f[iz] = z
+            dx = x - xref_f[ix]
+            dz = z - xref_f[iz]
+            need |= not (dx * dx + dz * dz < lim)
         if nb > 0:
             for b in range(nb):
                 ax = bforce[b, 0] * binv_m[b] + gx
@@ -615,14 +631,13 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
                 bang[b] += dt * bomg[b]
             place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
             for i in range(ng, n):
-                dx = pos[i, 0] - xref[i, 0]
-                dz = pos[i, 1] - xref[i, 1]
-                if not (dx * dx + dz * dz < lim):
-                    need = True
+                dx = pos_f[2 * i] - xref_f[2 * i]
+                dz = pos_f[2 * i + 1] - xref_f[2 * i + 1]
+                need |= not (dx * dx + dz * dz < lim)
         if need:
             for i in range(n):
-                if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
-                        and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
+                if not (np.isfinite(pos_f[2 * i]) and np.isfinite(pos_f[2 * i + 1])
+                        and np.isfinite(vel_f[2 * i]) and np.isfinite(vel_f[2 * i + 1])):
                     return (UNSTABLE_NAN, step, i, np.nan, max_seen, rebuilds,
                             nl_j, nl_hist, nl_fn, nl_ft)
             old_start = nl_start.copy()
@@ -653,11 +668,11 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
     # second half kick of the last step (written exactly as in the fused loop above)
     for i in range(ng):
         im = inv_mass[i]
-        ax = force[i, 0] * im + gx
-        az = force[i, 1] * im + gz
+        ax = force_f[2 * i] * im + gx
+        az = force_f[2 * i + 1] * im + gz
         aw = torque[i] * inv_inertia[i]
-        vel[i, 0] += h * ax
-        vel[i, 1] += h * az
+        vel_f[2 * i] += h * ax
+        vel_f[2 * i + 1] += h * az
         omega[i] += h * aw
     for b in range(nb):
         ax = bforce[b, 0] * binv_m[b] + gx
@@ -669,8 +684,8 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
     if nb > 0:
         place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg)
     for i in range(n):
-        if not (np.isfinite(pos[i, 0]) and np.isfinite(pos[i, 1])
-                and np.isfinite(vel[i, 0]) and np.isfinite(vel[i, 1])):
+        if not (np.isfinite(pos_f[2 * i]) and np.isfinite(pos_f[2 * i + 1])
+                and np.isfinite(vel_f[2 * i]) and np.isfinite(vel_f[2 * i + 1])):
             return (UNSTABLE_NAN, n_steps - 1, i, np.nan, max_seen, rebuilds,
                     nl_j, nl_hist, nl_fn, nl_ft)
     return OK, n_steps, -1, 0.0, max_seen, rebuilds, nl_j, nl_hist, nl_fn, nl_ft

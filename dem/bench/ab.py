@@ -7,8 +7,8 @@ Sub-commands:
   ``--rounds`` each; prints both grain-steps/s and their ratio B/A. ``--peer`` then runs
   ``--peer lammps`` once in each. ``--preset NAME`` times a preset's bed instead of the
   standard one (sub-command ``throughput`` run in each revision).
-- ``check [A] [B]``: :func:`trace` run in each revision, then ``compare``: whether a change is
-  bitwise neutral.
+- ``check [A] [B]``: :func:`trace` run in each revision with each force pass, then ``compare``:
+  whether a change is bitwise neutral (the proof a :data:`dem.BITWISE_EQUIVALENT` entry needs).
 - ``trace OUT.npz``: a short deterministic run of the engine importable here (the ``tiny`` bed
   prepared, a rigid body dropped onto it, shaken abruptly, with neighbour-list rebuilds,
   chunked callbacks and a continuation from a snapshot), its final states saved.
@@ -46,7 +46,8 @@ _PEER = re.compile(r"ratio dem/LAMMPS = ([0-9.]+)")
 
 
 # ------------------------------------------------------------------------------ trace
-def trace(out: str | os.PathLike, release_steps: int = 3000, shake_steps: int = 6000) -> None:
+def trace(out: str | os.PathLike, release_steps: int = 3000, shake_steps: int = 6000,
+          compact: bool = False) -> None:
     """Run the short deterministic scenario on the ``dem`` importable here and save its states.
 
     The ``tiny`` bed (seed 0) is prepared, a 9 x 5 rigid body is dropped onto it
@@ -54,13 +55,18 @@ def trace(out: str | os.PathLike, release_steps: int = 3000, shake_steps: int = 
     ``shake_steps`` with a callback every 250 steps; a snapshot taken there is loaded and
     both copies are shaken ``shake_steps`` more, in the same chunks. Saved: positions, velocities, spins,
     forces, torques, wall and pair histories, body states of both copies (``mem_*``,
-    ``snap_*``), and the callback's samples.
+    ``snap_*``), and the callback's samples. ``compact`` runs the compacted pair loop
+    (``dem.kernels.compute_forces_compact``) on this small bed, which would otherwise run the
+    one-pass loop.
     """
     import numpy as np
 
     import dem
+    import dem.kernels
 
-    print(f"trace: dem from {dem.__file__}", flush=True)
+    print(f"trace: dem from {dem.__file__}" + (" (compacted pair loop)" if compact else ""), flush=True)
+    if compact:
+        dem.kernels.COMPACT_MIN_PARTICLES = 0
     preset = dem.get_preset("tiny")
     sim = dem.prepare_bed(preset, 0)
     body = dem.rectangle_body(9, 5)
@@ -249,17 +255,24 @@ def bench(a: argparse.Namespace) -> int:
 
 
 def check(a: argparse.Namespace) -> int:
-    """Trace both revisions and compare bit for bit (sub-command ``check``); rc 1 if they differ."""
+    """Trace both revisions with each force pass and compare bit for bit (sub-command ``check``).
+
+    Returns 1 if the traces of either pass differ.
+    """
     me = str(Path(__file__).resolve())
+    same = True
     with Trees() as trees, tempfile.TemporaryDirectory() as tmp:
-        outs = []
-        for i, rev in enumerate((a.a, a.b)):
-            tree = trees.get(rev)
-            _check_import(rev, tree)
-            outs.append(str(Path(tmp) / f"trace{i}.npz"))
-            # -P: not this file's folder first on the path, so the revision's dem is the one imported
-            print(_python(tree, ["-P", me, "trace", outs[-1]]).strip())
-        return 0 if compare(*outs) else 1
+        for rev in (a.a, a.b):
+            _check_import(rev, trees.get(rev))
+        for flag, what in (([], "one-pass pair loop"), (["--compact"], "compacted pair loop")):
+            outs = []
+            for i, rev in enumerate((a.a, a.b)):
+                outs.append(str(Path(tmp) / f"trace{i}{'c' if flag else ''}.npz"))
+                # -P: not this file's folder first on the path, so the revision's dem is the one imported
+                print(_python(trees.get(rev), ["-P", me, "trace", outs[-1], *flag]).strip())
+            print(f"[ab] {what}:", flush=True)
+            same = compare(*outs) and same
+        return 0 if same else 1
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -283,6 +296,7 @@ def main(argv: list[str] | None = None) -> int:
     p = sub.add_parser("trace", help="run the deterministic scenario here and save it")
     p.add_argument("out", type=Path)
     p.add_argument("--steps", type=int, default=6000, help="shaken steps per half (6000)")
+    p.add_argument("--compact", action="store_true", help="run the compacted pair loop on the small bed")
     p = sub.add_parser("throughput", help="time a preset's shaken bed here")
     p.add_argument("preset")
     p.add_argument("--steps", type=int, default=20000, help="timed shaken steps (20000)")
@@ -297,7 +311,7 @@ def main(argv: list[str] | None = None) -> int:
     if a.cmd == "check":
         return check(a)
     if a.cmd == "trace":
-        trace(a.out, shake_steps=a.steps)
+        trace(a.out, shake_steps=a.steps, compact=a.compact)
         return 0
     if a.cmd == "throughput":
         throughput(a.preset, a.steps, a.cache)
