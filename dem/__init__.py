@@ -92,8 +92,9 @@ CODE_HASH = _engine_hash()
 """Hash of the engine's source: changes whenever a kernel or the preparation protocol does."""
 
 BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
-    # flat views of the (N, 2) arrays in the step's loops (the grain loop vectorises)
-    "4aefe1f036fa279e": ("4dda17ae0338b564", "ba139af360d25c33ca7a384fc2723ca6e50219ca"),
+    # flat views of the (N, 2) arrays in the step's loops (the grain loop vectorises) and
+    # unsigned neighbour-list positions (no negative-index code per listed pair)
+    "02aa4293823fc04f": ("4dda17ae0338b564", "ba139af360d25c33ca7a384fc2723ca6e50219ca"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 

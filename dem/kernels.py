@@ -178,7 +178,7 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
         for cz in range(max(cz0 - 1, 0), min(cz0 + 2, ncz)):
             for cx in range(max(cx0 - 1, 0), min(cx0 + 2, ncx)):
                 cc = cz * ncx + cx
-                for s in range(counts[cc], counts[cc + 1]):
+                for s in range(np.uint64(counts[cc]), np.uint64(counts[cc + 1])):
                     j = order[s]
                     if j <= i:
                         continue
@@ -200,7 +200,7 @@ def build_neighbors(pos, radius, body, skin, old_start, old_j, old_hist, old_fn,
                         f1 = 0.0
                         f2 = 0.0
                         if i + 1 < old_start.shape[0]:
-                            for k in range(old_start[i], old_start[i + 1]):
+                            for k in range(np.uint64(old_start[i]), np.uint64(old_start[i + 1])):
                                 if old_j[k] == j:
                                     h = old_hist[k]
                                     f1 = old_fn[k]
@@ -315,7 +315,7 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
                 fxi += fn * nx - ft * nz
                 fzi += fn * nz + ft * nx
                 ti -= ri * ft
-        for k in range(nl_start[i], nl_start[i + 1]):
+        for k in range(np.uint64(nl_start[i]), np.uint64(nl_start[i + 1])):  # unsigned, as j
             j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
             dx = xi - pos_f[j + j]
             dz = zi - pos_f[j + j + np.uint64(1)]
@@ -389,7 +389,7 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
     xr = xw + box_w
     # buffers of the compacted loop: a particle has fewer than n listed partners (only the
     # entries written are ever touched)
-    ck = np.empty(n, np.int64)
+    ck = np.empty(n, np.uint64)
     cj = np.empty(n, np.uint64)
     cdx = np.empty(n)
     cdz = np.empty(n)
@@ -447,7 +447,7 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
         # pass 1, branch-free: the distance test of every listed pair; the touching ones
         # are compacted into the buffers, the others' histories cleared
         m = 0
-        for k in range(nl_start[i], nl_start[i + 1]):
+        for k in range(np.uint64(nl_start[i]), np.uint64(nl_start[i + 1])):  # unsigned, as j
             j = np.uint64(nl_j[k])  # unsigned: no negative-index wraparound code per access
             dx = xi - pos_f[j + j]
             dz = zi - pos_f[j + j + np.uint64(1)]
