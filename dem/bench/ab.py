@@ -207,8 +207,9 @@ def _python(tree: Path, args: list[str], capture: bool = True) -> str:
 
 
 def _check_import(rev: str, tree: Path) -> None:
-    where = _python(tree, ["-c", "import dem; print(dem.__file__)"]).strip()
-    print(f"[ab] {rev}: dem imported from {where}", flush=True)
+    code = "import dem; print(dem.__file__); print(getattr(dem, 'ENGINE_HASH', 'unknown'))"
+    where, engine = _python(tree, ["-c", code]).split()
+    print(f"[ab] {rev}: dem imported from {where}, engine {engine}", flush=True)
     if not Path(where).resolve().is_relative_to(tree.resolve()):
         raise SystemExit(f"{rev}: dem came from {where}, not from {tree}")
 

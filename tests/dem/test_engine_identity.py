@@ -46,3 +46,6 @@ def test_declared_equivalence_is_bitwise():
     assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-3000:]
     assert r.stdout.count("bitwise identical") == 2, r.stdout[-3000:]
     assert "one-pass pair loop" in r.stdout and "compacted pair loop" in r.stdout
+    # the declared revision is the engine named: its own ENGINE_HASH is the one kept
+    assert f"[ab] {revision}: dem imported from" in r.stdout and f", engine {engine}\n" in r.stdout, \
+        r.stdout[:2000]
