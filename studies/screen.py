@@ -267,6 +267,74 @@ def analyze(x: np.ndarray, outputs: dict[str, dict], seed: int = 0) -> tuple[int
     return len(done), res
 
 
+def elementary_effects(x: np.ndarray, outputs: dict[str, dict], output: str) -> dict[str, np.ndarray]:
+    """Each input's signed elementary effects on ``output``, one per complete trajectory.
+
+    Along a trajectory consecutive points differ in one input i, so
+    ``EE = (y_(j+1) - y_j) / ((x_(j+1),i - x_j,i) / (hi_i - lo_i))``: the output's change per
+    unit of the input's range (the unit of Morris's mu*, whose mean |EE| this reproduces).
+    """
+    k1 = len(FACTORS) + 1
+    span = np.array([f.hi - f.lo for f in FACTORS])
+    ees: dict[str, list[float]] = {f.name: [] for f in FACTORS}
+    for t in range(len(x) // k1):
+        names = [f"p{t * k1 + j:03d}" for j in range(k1)]
+        if not all(n in outputs for n in names):
+            continue
+        for j in range(k1 - 1):
+            dx = (x[t * k1 + j + 1] - x[t * k1 + j]) / span
+            i = int(np.argmax(np.abs(dx)))
+            ees[FACTORS[i].name].append((outputs[names[j + 1]][output] - outputs[names[j]][output]) / dx[i])
+    return {k: np.asarray(v, float) for k, v in ees.items()}
+
+
+def signed_effects(x: np.ndarray, outputs: dict[str, dict],
+                   output: str) -> dict[str, tuple[float, float, float]]:
+    """Per input: the mean signed elementary effect on ``output`` and its 95 % t-interval.
+
+    Morris's mu (not mu*): which way the input moves the output over its range. With one
+    trajectory the interval is (nan, nan).
+    """
+    from scipy import stats
+
+    out = {}
+    for name, e in elementary_effects(x, outputs, output).items():
+        if len(e) == 0:
+            continue
+        m = float(e.mean())
+        h = (float(stats.t.ppf(0.975, len(e) - 1) * e.std(ddof=1) / math.sqrt(len(e)))
+             if len(e) > 1 else math.nan)
+        out[name] = (m, m - h, m + h)
+    return out
+
+
+DIRECTIONS: tuple[tuple[str, int], ...] = (("fraction_no-ring", +1), ("rate_no-ring", -1), ("rate_gap", +1))
+"""Outputs of the question and the sign that brings a point nearer the study: the No-ring's
+rectified fraction up, its ratchet rate down, the Ring's lead in ratchet rate up."""
+
+
+def toward_study(x: np.ndarray, outputs: dict[str, dict]) -> tuple[dict[str, dict], list[str]]:
+    """The signed effects on :data:`DIRECTIONS`' outputs and the inputs that move all of them the study's way.
+
+    Returns ({output: signed_effects}, [inputs whose every interval lies on the study's side
+    of 0]). Raising an input or lowering it both count (the sign must agree across outputs).
+    """
+    effects = {o: signed_effects(x, outputs, o) for o, _ in DIRECTIONS}
+
+    def resolved(o: str, name: str, want: int) -> bool:  # the interval lies on the side ``want`` of 0
+        if name not in effects[o]:
+            return False
+        _, lo, hi = effects[o][name]
+        return bool(lo > 0) if want > 0 else bool(hi < 0)  # False for a nan interval
+
+    moves = []
+    for f in FACTORS:
+        for sign, verb in ((+1, "raising"), (-1, "lowering")):
+            if all(resolved(o, f.name, sign * d) for o, d in DIRECTIONS):
+                moves.append(f"{verb} {f.name}")
+    return effects, moves
+
+
 def contrast_points(outputs: dict[str, dict], fraction_min: float = 0.8) -> list[str]:
     """Points where the No-ring rectifies (fraction >= ``fraction_min``) and the Ring ratchets more.
 
@@ -340,6 +408,25 @@ def report(out: str | Path = "results/screen") -> Path:
               "Ring's absolute ratchet rate exceeds the No-ring's (paired 95 % t-interval over the beds "
               "above 0): "
               + (", ".join(hits) if hits else "**none** of the points run so far") + ".", ""]
+    if n_done >= 2:
+        effects, moves = toward_study(x, outs)
+        lines += ["Which way each input moves the question's outputs: Morris's signed mu (mean elementary "
+                  "effect over the input's range) [95 % t-interval over the trajectories]. The study's way "
+                  "is the No-ring's fraction up, its rate down, the gap up; **bold**: resolved, the study's "
+                  "way when the input is raised (or, marked (-), when it is lowered).", "",
+                  "| input | " + " | ".join(o for o, _ in DIRECTIONS) + " |",
+                  "|---|" + "---|" * len(DIRECTIONS)]
+        for f in FACTORS:
+            cells = []
+            for o, d in DIRECTIONS:
+                m, lo, hi = effects[o].get(f.name, (math.nan,) * 3)
+                c = f"{m:+.3g} [{lo:+.3g}, {hi:+.3g}]"
+                if lo * hi > 0:  # resolved: the interval excludes 0
+                    c = f"**{c}**" if d * m > 0 else f"**{c}** (-)"
+                cells.append(c)
+            lines.append(f"| {f.name} | " + " | ".join(cells) + " |")
+        lines += ["", "Inputs that move all three the study's way, each resolved: "
+                  + (", ".join(moves) if moves else f"**none** (on {n_done} trajectories)") + ".", ""]
     lines += _last_second(rows, out / "series")
     lines += ["## Points", "", "Means over the beds; rate: the absolute ratchet rate, deg/period.", "",
               "| point | inputs | bed density kg/m^3 | rate No-ring | rate Ring | "

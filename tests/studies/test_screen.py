@@ -120,3 +120,31 @@ def test_report_from_stored_rows_and_design_guard(tmp_path):
         screen.run_screen(out, trajectories=2, seeds=[0])
     with pytest.raises(ValueError, match="no screen"):
         screen.report(tmp_path / "empty")
+
+
+def test_signed_effects_of_a_linear_response_and_the_inputs_toward_the_study():
+    x = screen.sample(4, seed=1)
+    span = np.array([f.hi - f.lo for f in screen.FACTORS])
+    coef = np.zeros(len(screen.FACTORS))
+    coef[0], coef[3] = 2.0, -1.0  # mu raises the output, mu_floor lowers it
+    outs = _linear_outputs(x, coef)
+    ee = screen.elementary_effects(x, outs, "rate_gap")
+    for i, f in enumerate(screen.FACTORS):  # one effect per trajectory, each coef x span
+        np.testing.assert_allclose(ee[f.name], np.full(4, coef[i] * span[i]), atol=1e-9)
+    # mean |EE| is SALib's mu*
+    _, res = screen.analyze(x, outs)
+    np.testing.assert_allclose([np.abs(ee[n]).mean() for n in res["rate_gap"]["names"]],
+                               res["rate_gap"]["mu_star"], rtol=1e-9)
+    # noise so that intervals have width: the fraction and the gap rise with mu, the No-ring's rate
+    # falls with it; mu_floor moves all three the other way, the rest nothing resolved
+    rng = np.random.default_rng(3)
+    for p, row in zip(sorted(outs), x):
+        z = rng.normal(0.0, 0.01)
+        outs[p] = {**outs[p], "fraction_no-ring": 0.1 * (row[0] - row[3]) + z,
+                   "rate_no-ring": -(row[0] - row[3]) + z, "rate_gap": (row[0] - row[3]) + rng.normal(0, 0.01)}
+    effects, moves = screen.toward_study(x, outs)
+    assert effects["rate_no-ring"]["mu"][0] < 0 < effects["rate_gap"]["mu"][0]
+    assert moves == ["raising mu", "lowering mu_floor"]
+    # one trajectory: no interval, so nothing is resolved
+    x1 = x[: len(screen.FACTORS) + 1]
+    assert screen.toward_study(x1, outs)[1] == []
