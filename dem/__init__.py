@@ -10,7 +10,7 @@ Public API (everything else is internal):
   wall motions :class:`Static`, :class:`Sinusoid`, :class:`DisplacementSeries`;
 - bodies: :class:`RigidBody`, :func:`rectangle_body`, :func:`lattice_rectangle`;
 - preparation: :func:`deposit`, :func:`settle`, :func:`prepare_bed`, :func:`place_body`,
-  :func:`release_and_settle`;
+  :func:`release_and_settle`, :func:`resettle`, :func:`glue_floor_layer` (a rough floor);
 - observables: module :mod:`dem.observe`; snapshots: :func:`save_snapshot`,
   :func:`load_snapshot`;
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
@@ -40,6 +40,7 @@ from .params import (
 )
 from .prepare import (
     deposit,
+    glue_floor_layer,
     place_body,
     prepare_bed,
     release_and_settle,
@@ -95,6 +96,8 @@ BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
     # flat views of the (N, 2) arrays in the step's loops (the grain loop vectorises) and
     # unsigned neighbour-list positions (no negative-index code per listed pair)
     "02aa4293823fc04f": ("4dda17ae0338b564", "ba139af360d25c33ca7a384fc2723ca6e50219ca"),
+    # grains glued to the floor (run_steps' loop over them is empty on a flat floor)
+    "b48724a9bfb31718": ("4dda17ae0338b564", "541bbb5cd1f29df6d30af26efd41eedb17b6df7b"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 
@@ -118,7 +121,8 @@ __all__ = [
     "DemError", "DisplacementSeries",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
-    "deposit", "gamma_for_restitution", "get_preset", "lattice_rectangle", "load_snapshot",
+    "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle",
+    "load_snapshot",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
     "reduced_mass", "rectangle_body", "release_and_settle", "resettle", "rescale_damping", "restitution",
     "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "study_solver", "surface_height", "time_step",

@@ -145,6 +145,8 @@ def run_one(preset: Preset, bed: Simulation, gamma: float, duration: float, fram
     t0 = time.perf_counter()
     sim = Simulation(preset.contact, preset.bed, preset.solver, bed.pos[: bed.n_grains],
                      bed.radius[: bed.n_grains])
+    if bed.n_glued:
+        sim.glue(bed.fixed)
     settle(sim, preset.ke_threshold, preset.settle_max_time, preset.settle_check_interval)
     body = rectangle_body(41, 41)
     d_mean = 2.0 * float(np.mean(sim.radius[: sim.n_grains]))

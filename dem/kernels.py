@@ -558,7 +558,7 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
               wall_x, wall_v, ng,
               pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
               bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
-              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref, compact):
+              whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref, fixed, fref, compact):
     """Advance ``n_steps`` steps of velocity Verlet (kick-drift-kick) for grains and bodies.
 
     Per step: ``v += dt/2 (F/m + g)``, ``omega += dt/2 tau/I``; ``x += dt v`` (bodies:
@@ -566,6 +566,10 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
     ``wall_x[k]``; Verlet list rebuilt if any particle moved more than skin/2; forces at the
     new positions; second half kick. Forces on entry must be those of the entry state.
     ``compact`` chooses the force pass: :func:`compute_forces_compact` or :func:`compute_forces`.
+
+    The grains ``fixed`` (indices) are glued to the floor: after each drift they are put at
+    ``(fref[k, 0] + x_w, fref[k, 1])`` with velocity ``(v_w, 0)`` and no spin, whatever
+    force they carry (their own integration is overwritten).
 
     Returns:
         (status, steps_done, particle, value, max_overlap, n_rebuilds, nl_j, nl_hist, nl_fn, nl_ft)
@@ -613,6 +617,18 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
             pos_f[iz] = z
             dx = x - xref_f[ix]
             dz = z - xref_f[iz]
+            need |= not (dx * dx + dz * dz < lim)
+        for k in range(fixed.shape[0]):  # glued to the floor: moved with the box
+            ix = 2 * fixed[k]
+            x = fref[k, 0] + wall_x[step]
+            z = fref[k, 1]
+            pos_f[ix] = x
+            pos_f[ix + 1] = z
+            vel_f[ix] = wall_v[step]
+            vel_f[ix + 1] = 0.0
+            omega[fixed[k]] = 0.0
+            dx = x - xref_f[ix]
+            dz = z - xref_f[ix + 1]
             need |= not (dx * dx + dz * dz < lim)
         if nb > 0:
             for b in range(nb):
@@ -674,6 +690,10 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
         vel_f[2 * i] += h * ax
         vel_f[2 * i + 1] += h * az
         omega[i] += h * aw
+    for k in range(fixed.shape[0] if n_steps > 0 else 0):
+        vel_f[2 * fixed[k]] = wall_v[n_steps - 1]
+        vel_f[2 * fixed[k] + 1] = 0.0
+        omega[fixed[k]] = 0.0
     for b in range(nb):
         ax = bforce[b, 0] * binv_m[b] + gx
         az = bforce[b, 1] * binv_m[b] + gz

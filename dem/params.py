@@ -304,6 +304,10 @@ class Preset:
             bed is poured and settles, in (0, 1), or None (the contact law's own, ~1 for the
             study's damping). Lower values pour a looser bed; damping acts on motion only, so
             the packing survives the switch back to the contact law.
+        glued_floor: glue the grains that touch the floor once a new or re-settled bed has
+            settled (:func:`dem.prepare.glue_floor_layer`): a rough floor one grain thick that
+            moves with the box, instead of docs/physics.md's flat floor (an input to screen,
+            not the study's setting).
         drop_gap: height of the intruder's lowest point above the local bed surface when it
             is placed, m, in [0, 0.05] (the study: 1 mm).
         description: what the preset is for.
@@ -322,6 +326,7 @@ class Preset:
     bed_ke_threshold: float | None = None
     deposit_mu: float | None = None
     deposit_restitution: float | None = None
+    glued_floor: bool = False
     drop_gap: float = 1.0e-3
     description: str = ""
     trades: str = ""
@@ -338,6 +343,8 @@ class Preset:
             _check("deposit_mu", self.deposit_mu, 0.0, 10.0)
         if self.deposit_restitution is not None:
             _check("deposit_restitution", self.deposit_restitution, 0.0, 1.0, lo_open=True, hi_open=True)
+        if not isinstance(self.glued_floor, bool):
+            raise ValueError(f"glued_floor must be True or False, got {self.glued_floor!r}")
         _check("drop_gap", self.drop_gap, 0.0, 0.05)
 
     @property

@@ -10,7 +10,8 @@ A bed's preparation is an input (docs/physics.md section 2): :func:`resettle` se
 under another contact law or time step either with its history kept (velocities, spins and
 every tangential spring carried over, springs mapped so they hold the same force) or wiped
 (positions and radii only); ``Preset.deposit_mu`` pours the bed with another grain friction,
-which sets its packing.
+which sets its packing; ``Preset.glued_floor`` glues the grains on the floor to it, a rough
+floor (:func:`glue_floor_layer`).
 """
 
 from __future__ import annotations
@@ -160,7 +161,32 @@ def prepare_bed(preset: Preset, seed: int, progress: bool = False) -> Simulation
            progress=progress, what="bed", min_time=_fall_time(preset.bed.fill_height))
     if poured:
         sim = resettle(sim, preset, keep_history=True, progress=progress, what="poured bed")
+    if preset.glued_floor and not sim.n_glued:
+        glue_floor_layer(sim)
     return sim
+
+
+GLUE_GAP = 0.1
+"""Grains whose lowest point is within ``GLUE_GAP * r_min`` of the floor are the floor layer."""
+
+
+def glue_floor_layer(sim: Simulation) -> np.ndarray:
+    """Glue the grains that touch the floor to it (:meth:`Simulation.glue`); their indices.
+
+    The floor layer of a settled bed is the grains with ``z - r <= GLUE_GAP r_min``: an
+    irregular row of polydisperse grains with gaps, which makes the floor rough on the scale
+    of a grain. Everything above keeps its state.
+
+    Raises:
+        ValueError: no grain touches the floor (the bed has not settled).
+    """
+    n = sim.n_grains
+    free = np.setdiff1d(np.arange(n), sim.fixed)
+    low = free[sim.pos[free, 1] - sim.radius[free] <= GLUE_GAP * sim.bed.r_min]
+    if len(low) == 0:
+        raise ValueError("no grain touches the floor: settle the bed before gluing its floor layer")
+    sim.glue(low)
+    return low
 
 
 def transfer_history(src: Simulation, dst: Simulation) -> None:
@@ -208,12 +234,18 @@ def resettle(src: Simulation, preset: Preset, keep_history: bool = True, progres
     ``keep_history=True`` carries the velocities, spins and tangential springs over
     (:func:`transfer_history`): only the law or the step changes. ``False`` starts from the
     positions and radii alone, at rest with every spring at zero: the bed loses the static
-    friction it settled with and settles again, a second change of the bed.
+    friction it settled with and settles again, a second change of the bed. Grains glued to
+    ``src``'s floor are glued in the new bed too; a flat ``src`` gets its floor layer glued
+    when ``preset.glued_floor`` (:func:`glue_floor_layer`), before it settles.
     """
     n = src.n_grains
     sim = Simulation(preset.contact, preset.bed, preset.solver, src.pos[:n], src.radius[:n])
     if keep_history:
         transfer_history(src, sim)
+    if src.n_glued:  # a glued floor stays glued
+        sim.glue(src.fixed)
+    elif preset.glued_floor:
+        glue_floor_layer(sim)
     settle(sim, preset.bed_threshold, preset.settle_max_time, preset.settle_check_interval,
            progress=progress, what=what)
     return sim

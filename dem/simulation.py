@@ -20,6 +20,10 @@ from .errors import SimulationUnstable
 from .motion import Static, WallMotion
 from .params import BedParams, ContactParams, SolverParams, check_time_step, params_hash
 
+GLUED_MASS_FACTOR = 1e9
+"""A glued grain's mass in its contacts, in units of its own: ``m_eff = m (1 - 1e-9)`` for the
+other grain of mass ``m``, a wall's ``m_eff = m`` to nine digits."""
+
 CHUNK_STEPS = 20000
 """Most steps handed to the kernel at once (wall-motion arrays are built per chunk)."""
 
@@ -102,6 +106,8 @@ class Simulation:
         self.nl_fn = np.zeros(0)
         self.nl_ft = np.zeros(0)
         self.xref = np.zeros((n, 2))
+        self.fixed = np.zeros(0, np.int32)
+        self.fref = np.zeros((0, 2))
         self.step = 0
         self.motion: WallMotion = Static()
         self.motion_start_step = 0
@@ -202,6 +208,39 @@ class Simulation:
         self.binertia[b] = inertia
         self.refresh()
         return b
+
+    def glue(self, grains: Sequence[int] | np.ndarray) -> None:
+        """Glue ``grains`` to the floor: from now on each moves with the box, a rough floor.
+
+        A glued grain keeps its height and its position relative to the walls,
+        ``x(t) = x_now + x_w(t) - x_w(now)``, moves at ``(v_w(t), 0)`` and does not spin,
+        whatever the forces on it. To the grains that touch it, it is a piece of wall:
+        its side of a contact has an effectively infinite mass (``GLUED_MASS_FACTOR`` times
+        its own), so ``m_eff`` is the other grain's mass, as for a wall (docs/physics.md
+        section 3). Gluing is for good (snapshots and re-settled beds keep it).
+
+        Raises:
+            ValueError: an index is not a grain or is listed twice.
+        """
+        idx = np.asarray(grains, dtype=np.int64).ravel()
+        if idx.size and (idx.min() < 0 or idx.max() >= self.n_grains):
+            raise ValueError(f"grains to glue must be grain indices in [0, {self.n_grains - 1}]")
+        if len(np.unique(idx)) != len(idx) or np.isin(idx, self.fixed).any():
+            raise ValueError("each grain can be glued once")
+        xw, vw = self.wall_state()
+        ref = self.pos[idx].copy()
+        ref[:, 0] -= xw
+        self.fixed = np.ascontiguousarray(np.concatenate([self.fixed, idx]).astype(np.int32))
+        self.fref = np.ascontiguousarray(np.concatenate([self.fref, ref]))
+        self.vel[idx] = (vw, 0.0)
+        self.omega[idx] = 0.0
+        self.cmass[idx] = self.mass[idx] * GLUED_MASS_FACTOR
+        self.refresh()
+
+    @property
+    def n_glued(self) -> int:
+        """Number of grains glued to the floor (:meth:`glue`)."""
+        return len(self.fixed)
 
     def refresh(self) -> None:
         """Rebuild the neighbour list and recompute forces for the current state.
@@ -342,7 +381,7 @@ class Simulation:
             self.offs, self.bpos, self.bvel, self.bang, self.bomg, 1.0 / np.maximum(self.bmass, 1e-300),
             1.0 / np.maximum(self.binertia, 1e-300), self.bforce, self.btorque, self.whist,
             self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft,
-            self.xref, kernels.compact_pairs(self.n_particles))
+            self.xref, self.fixed, self.fref, kernels.compact_pairs(self.n_particles))
         status, done, particle, value, max_ovr, rebuilds = out[:6]
         self.nl_j, self.nl_hist, self.nl_fn, self.nl_ft = out[6:]
         self.max_overlap_seen = max(self.max_overlap_seen, max_ovr)

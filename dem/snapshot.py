@@ -2,7 +2,8 @@
 
 A snapshot holds every array the kernels read or write (positions, velocities, angles,
 rotation rates, forces, contact and wall history, the neighbour list), the step counter,
-the wall motion and its start step (the shaker phase), the bodies, and the hash of the
+the wall motion and its start step (the shaker phase), the bodies, the grains glued to the
+floor (members ``fixed`` and ``fref``, present only where some are), and the hash of the
 physics parameters. Continuing from a loaded snapshot is therefore bitwise identical to
 continuing in memory. Loading with parameters whose hash differs raises
 :class:`~dem.errors.SnapshotMismatch`.
@@ -50,6 +51,8 @@ def save(sim: Simulation, path: str | os.PathLike) -> Path:
                     "segment_names": list(r.body.segment_names)} for r in sim.bodies],
     }
     arrays = {name: getattr(sim, name) for name in _ARRAYS}
+    if sim.n_glued:  # absent for a flat floor: such snapshots are byte for byte what they were
+        arrays["fixed"], arrays["fref"] = sim.fixed, sim.fref
     for k, r in enumerate(sim.bodies):
         arrays[f"body{k}_sites"] = r.body.sites
         arrays[f"body{k}_segments"] = r.body.segments
@@ -101,6 +104,8 @@ def load(path: str | os.PathLike, contact: ContactParams, bed: BedParams, solver
         sim.contact, sim.bed, sim.solver = contact, bed, solver
         for name in _ARRAYS:
             setattr(sim, name, np.ascontiguousarray(z[name]))
+        sim.fixed = np.ascontiguousarray(z["fixed"]) if "fixed" in z else np.zeros(0, np.int32)
+        sim.fref = np.ascontiguousarray(z["fref"]) if "fref" in z else np.zeros((0, 2))
         sim.n_grains = int(meta["n_grains"])
         sim.step = int(meta["step"])
         sim.motion = WallMotion.from_dict(meta["motion"])

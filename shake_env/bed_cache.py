@@ -63,6 +63,8 @@ def bed_key(preset: dem.Preset) -> str:
     for pour in ("bed_ke_threshold", "deposit_mu", "deposit_restitution"):  # absent when unused
         if getattr(preset, pour) is not None:
             protocol[pour] = getattr(preset, pour)
+    if preset.glued_floor:  # absent for the flat floor
+        protocol["glued_floor"] = True
     base = bed_base(preset)
     if base is not None:
         protocol["resettled_from"] = [base.name, bed_key(base)]

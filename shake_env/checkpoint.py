@@ -124,6 +124,8 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, 
     settings = {f.name: getattr(preset, f.name) for f in dataclasses.fields(preset)
                 if f.name not in ("name", "contact", "bed", "solver", "description", "trades")}
     settings = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in settings.items()}
+    if not settings.get("glued_floor"):  # the flat floor: inputs as before the setting existed
+        settings.pop("glued_floor", None)
     return _plain({
         "design": design.to_dict(), "scenario": scenario.to_dict(), "seed": int(seed),
         "preset": preset.name, "params_hash": dem.params_hash(preset.contact, preset.bed, preset.solver),

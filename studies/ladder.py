@@ -32,6 +32,8 @@ time      ``spec-kept-2s``,    beds prepared the same way (re-settled, history k
           ``kn-1.2e5-rest-4s``
 corner    ``corner``,          the study's bed x literal mass x 8 s at ``fast``'s stiffness;
           ``corner-rest``      the same on beds settled on to rest
+floor     ``dt-25-kept-2s``,   the default's beds and step shaken 2 s on the flat floor, and
+          ``glued-2s``         the same beds with their floor layer glued (a rough floor)
 ========  ===================  ==========================================================
 
 Every evaluation is ``shake_env.evaluate`` with ``topple_deg`` = :data:`STOP_TILT_DEG`: a
@@ -232,6 +234,7 @@ def runs() -> dict[str, Run]:
     spec = _with_bed("ladder-spec", paper.bed)
     fast_rest = fast.replace(name="ladder-fast-rest", bed_ke_threshold=REST_KE_PER_GRAIN * fast.bed.n_grains)
     fast_kept = fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT})
+    dt25_kept = _coarser("ladder-dt25-kept", 25, KEPT)
     out = [
         Run("fast-4s", "time", fast, 4.0, note="fast, literal mass; read at 1, 2, 4 s (the base is @1s)"),
         Run(
@@ -266,7 +269,7 @@ def runs() -> dict[str, Run]:
         Run("fast-rest", "preparation", fast_rest, 1.0,
             note="fast on its own beds settled on to 1e-9 J in the same run (fast's stop at 1e-7 J, "
                  "then ~0.1 s more): the bed's age alone (other grain positions: Welch)"),
-        Run("dt-25-kept", "preparation", _coarser("ladder-dt25-kept", 25, KEPT), 1.0,
+        Run("dt-25-kept", "preparation", dt25_kept, 1.0,
             note="dt = t_c/25 on fast's beds re-settled with their history kept (the fast-dt25 preset)"),
         Run("kn-1.2e5-kept", "preparation", kn_kept.replace(name="ladder-kn1.2e5-kept"), 1.0,
             note="kn = 1.2e5 N/m on fast's beds re-settled with their history kept (preset fast-kn1.2e5)"),
@@ -318,6 +321,14 @@ def runs() -> dict[str, Run]:
             4.0,
             note="kn = 1.2e5 N/m (10x fast's) on fast-rest's beds re-settled to rest with history kept, "
                  "4 s: whether stiffer contacts stop the No-ring's slow ratchet; against fast-rest-4s"),
+        # the floor: the default's preparation shaken 2 s, on its flat floor and on the same beds
+        # with the grains on the floor glued to it (glued at the re-settle, before it settles)
+        Run("dt-25-kept-2s", "floor", dt25_kept, 2.0,
+            note="dt-25-kept (the fast-dt25 preset's beds and step) shaken 2 s: the base of glued-2s"),
+        Run("glued-2s", "floor",
+            dt25_kept.replace(name="ladder-dt25-glued", glued_floor=True), 2.0,
+            note="dt-25-kept-2s with the grains touching the floor glued to it (dem.glue_floor_layer): "
+                 "a rough floor one grain thick, on the same beds"),
     ]
     return {r.name: r for r in out}
 
@@ -364,6 +375,9 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("fast-4s@1s", "dt-25-kept@1s"),
     ("kn-1.2e5-kept@1s", "fast-4s@1s"),
     ("fast-4s@1s", "dt-25-dep@1s"),
+    # the floor (flat against grains glued to it, on the same beds)
+    ("glued-2s@2s", "dt-25-kept-2s@2s"),
+    ("glued-2s@1s", "dt-25-kept-2s@1s"),
 )
 """(richer rung, cheaper rung) pairs compared by :func:`compare`."""
 

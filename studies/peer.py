@@ -133,6 +133,9 @@ def run_lammps(
 
     t0 = time.perf_counter()
     sim = placed_sim(design, seed, preset, cache_dir)
+    if sim.n_glued:
+        raise ValueError(f"preset {preset.name!r} glues its floor layer (glued_floor): the LAMMPS "
+                         "script has no glued grains, so the peer check runs on flat floors only")
     workdir = Path(tempfile.mkdtemp(prefix="peer_")) if workdir is None else Path(workdir)
     workdir.mkdir(parents=True, exist_ok=True)
     n = sim.n_grains

@@ -33,8 +33,10 @@ Every point re-settles the same poured beds (seed for seed, one family per packi
 so elementary effects are differences on common beds. A bed each point deposits under its
 own law would break that (other grains at every seed): re-deposition is measured on the
 fidelity ladder instead (run ``dt-25-dep``, Welch against shared beds). The floor is flat in
-every point: a layer of fixed grains is not modelled (``mu_floor``
-stands in for roughness).
+every point (``mu_floor`` up to 1 stands in for roughness); a floor made rough by gluing the
+bed's bottom layer to it (``Preset.glued_floor``) is measured one at a time on the same beds by
+the ladder's floor axis (``glued-2s`` against ``dt-25-kept-2s``), which keeps this design's
+trajectories.
 
 Outputs per point (means over the beds): the No-ring's and the Ring's |ratchet rate| (median
 net rotation per period after the ramp, deg/period) and rectified fraction, the gap

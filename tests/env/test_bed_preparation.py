@@ -40,6 +40,22 @@ def test_pour_settings_key_the_bed():
     assert bed_cache.bed_key(TINY.replace(drop_gap=2e-3)) == bed_cache.bed_key(TINY)  # not the bed's
 
 
+def test_a_glued_floor_keys_the_bed_and_the_checkpoint_on_the_same_grains(tmp_path):
+    from shake_env.checkpoint import inputs
+    from shake_env.reward import RewardConfig
+
+    glued = TINY.replace(name="tiny-glued", glued_floor=True, extra={bed_cache.BED_FROM: TINY})
+    flat = glued.replace(glued_floor=False)
+    assert bed_cache.bed_key(glued) != bed_cache.bed_key(flat)
+    a, b = bed_cache.load_bed(glued, 0, tmp_path), bed_cache.load_bed(flat, 0, tmp_path)
+    assert a.n_glued > 10 and b.n_glued == 0
+    assert bed_cache.bed_digest(glued, 0, tmp_path) == bed_cache.bed_digest(flat, 0, tmp_path)  # same grains
+    sc = shake_env.scenarios.get_scenario("study-gamma-1")
+    d = Design.no_ring()
+    ins = [inputs(d, sc, 0, p, 200.0, 80.0, RewardConfig())["preset_settings"] for p in (flat, glued)]
+    assert "glued_floor" not in ins[0] and ins[1]["glued_floor"] is True  # flat: inputs as they were
+
+
 class _Placed:
     frame_rate = 1.0
 

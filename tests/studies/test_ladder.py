@@ -139,6 +139,10 @@ def test_ladder_runs_and_designs_are_as_documented():
     dep = runs["dt-25-dep"].preset
     assert "bed_from" not in dep.extra and dep.solver == runs["dt-25"].preset.solver
     assert "bed_from" not in fast.extra  # building the ladder leaves the fast preset alone
+    # the floor axis changes only the floor: the same preset, beds and step, grains glued
+    flat, glued = runs["dt-25-kept-2s"].preset, runs["glued-2s"].preset
+    assert flat == runs["dt-25-kept"].preset and not flat.glued_floor
+    assert glued == flat.replace(name=glued.name, glued_floor=True) and glued.extra == flat.extra
     assert runs["spec-bed"].preset.bed == dem.get_preset("paper").bed
     assert runs["spec-bed-areal"].preset == runs["spec-bed"].preset
     assert runs["spec-bed-areal"].density_ratio == 2.5

@@ -138,10 +138,11 @@ def test_signed_effects_of_a_linear_response_and_the_inputs_toward_the_study():
     # noise so that intervals have width: the fraction and the gap rise with mu, the No-ring's rate
     # falls with it; mu_floor moves all three the other way, the rest nothing resolved
     rng = np.random.default_rng(3)
-    for p, row in zip(sorted(outs), x):
+    for p, row in zip(sorted(outs), x, strict=True):
         z = rng.normal(0.0, 0.01)
         outs[p] = {**outs[p], "fraction_no-ring": 0.1 * (row[0] - row[3]) + z,
-                   "rate_no-ring": -(row[0] - row[3]) + z, "rate_gap": (row[0] - row[3]) + rng.normal(0, 0.01)}
+                   "rate_no-ring": -(row[0] - row[3]) + z,
+                   "rate_gap": (row[0] - row[3]) + rng.normal(0, 0.01)}
     effects, moves = screen.toward_study(x, outs)
     assert effects["rate_no-ring"]["mu"][0] < 0 < effects["rate_gap"]["mu"][0]
     assert moves == ["raising mu", "lowering mu_floor"]
