@@ -490,6 +490,8 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
         ckpt = Path(task["series_dir"]).parent / "checkpoints" / f"{task['eval_id'].replace('/', '__')}.ckpt"
     kw = dict(seed=task["seed"], preset=preset, cache_dir=task["cache_dir"], topple_deg=task["stop_tilt_deg"],
               checkpoint=ckpt, checkpoint_every=120.0)
+    # which grains the run started from: rows of the same bed family pair only on equal digests
+    digest = started_digest(ckpt, lambda: bed_digest(preset, task["seed"], task["cache_dir"]))
     try:
         try:
             res = shake_env.evaluate(design, sc, **kw)
@@ -504,11 +506,35 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
                          res.theta_deg, res.rotation)
     except shake_env.DemError as exc:
         row.update(status="failed", error=f"{type(exc).__name__}: {exc}"[:400], failure=failure_label(exc))
-    # which grains the run started from: rows of the same bed family pair only on equal digests
-    row["bed_digest"] = bed_digest(preset, task["seed"], task["cache_dir"])
+    row["bed_digest"] = digest
+    if ckpt is not None:
+        _digest_file(ckpt).unlink(missing_ok=True)
     row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
+
+
+def _digest_file(ckpt: Path) -> Path:
+    return Path(ckpt).with_suffix(".bed_digest")
+
+
+def started_digest(ckpt: Path | None, compute) -> str:
+    """The ``bed_digest`` of the bed an evaluation started from, kept beside its checkpoint.
+
+    A checkpoint can resume on another machine, whose bed cache deposits other grains for the
+    same seed (docs/physics.md, Determinism): the digest of the bed the run *started* from is
+    written to ``<checkpoint>.bed_digest`` when it starts and read back when it resumes.
+    ``compute()`` gives the digest here (and is not called on a resume).
+    """
+    if ckpt is None:
+        return compute()
+    side = _digest_file(ckpt)
+    if Path(ckpt).exists() and side.exists():
+        return side.read_text().strip()
+    digest = compute()
+    side.parent.mkdir(parents=True, exist_ok=True)
+    side.write_text(digest + "\n")
+    return digest
 
 
 UNVERIFIED = "unverified:"

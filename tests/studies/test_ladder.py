@@ -410,3 +410,23 @@ def test_rectification_reads_rows_stored_before_the_drive_columns():
     assert a == b and a["ratchet"] == pytest.approx(2.0, abs=0.2)
     other = rungs.rectification_at({**new, "frequency": 2.5}, {"rotation": rot}, 2.0)
     assert other != a  # the stored frequency is read when there is one
+
+
+def test_a_resumed_evaluation_keeps_the_digest_of_the_bed_it_started_from(tmp_path):
+    ckpt = tmp_path / "checkpoints" / "run__G1__no-ring__s0.ckpt"
+    calls = []
+
+    def here():
+        calls.append(1)
+        return "sha256:here"
+
+    assert ladder.started_digest(None, here) == "sha256:here"
+    assert ladder.started_digest(ckpt, here) == "sha256:here"  # a start: written beside the checkpoint
+    side = ckpt.with_suffix(".bed_digest")
+    assert side.read_text() == "sha256:here\n"
+    side.write_text("sha256:there\n")  # as written on the machine where the run started
+    assert ladder.started_digest(ckpt, here) == "sha256:here"  # no checkpoint yet: a new start
+    ckpt.write_bytes(b"x")
+    side.write_text("sha256:there\n")
+    n = len(calls)
+    assert ladder.started_digest(ckpt, here) == "sha256:there" and len(calls) == n  # a resume
