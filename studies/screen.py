@@ -428,7 +428,8 @@ def report(out: str | Path = "results/screen") -> Path:
                 cells.append(c)
             lines.append(f"| {f.name} | " + " | ".join(cells) + " |")
         lines += ["", "Inputs that move all three the study's way, each resolved: "
-                  + (", ".join(moves) if moves else f"**none** (on {n_done} trajectories)") + ".", ""]
+                  + (", ".join(moves) if moves else f"**none** (on {n_done} trajectories)") + ".", "",
+                  f"![signed effects](figures/{_signed_plot(out, effects).name})", ""]
     lines += _last_second(rows, out / "series")
     lines += ["## Points", "", "Means over the beds; rate: the absolute ratchet rate, deg/period.", "",
               "| point | inputs | bed density kg/m^3 | rate No-ring | rate Ring | "
@@ -465,6 +466,35 @@ def _last_second(rows, series_dir: Path) -> list[str]:
             f"{len(last)} point(s) with rotation series: min {means.min():.2f}, median "
             f"{float(np.median(means)):.2f}, max {means.max():.2f} deg/period; told apart from 0 (95 % "
             f"t above 0) at {len(above)} of them.", ""]
+
+
+def _signed_plot(out: Path, effects: dict[str, dict]) -> Path:
+    """``<out>/figures/signed_effects.png``: signed mu with its interval per input and output."""
+    from shake_env.plots import pyplot
+
+    plt = pyplot()
+    fig_dir = out / "figures"
+    fig_dir.mkdir(parents=True, exist_ok=True)
+    names = [f.name for f in FACTORS]
+    fig, axes = plt.subplots(1, len(DIRECTIONS), figsize=(4.2 * len(DIRECTIONS), 4.4), sharey=True)
+    for ax, (o, d) in zip(axes, DIRECTIONS, strict=True):
+        m, lo, hi = (np.array([effects[o].get(n, (np.nan,) * 3)[k] for n in names]) for k in range(3))
+        y = np.arange(len(names))
+        ax.errorbar(m, y, xerr=[m - lo, hi - m], fmt="o", capsize=3)
+        ax.axvline(0.0, color="k", lw=0.8)
+        span = np.nanmax(np.abs(np.concatenate([lo, hi, [1e-9]])))
+        ax.axvspan(0.0, d * 1.1 * span, color="tab:green", alpha=0.08)  # raising the input helps here
+        ax.set_xlim(-1.1 * span, 1.1 * span)
+        ax.set_title(f"{o} ({'up' if d > 0 else 'down'} is the study's way)", fontsize=9)
+        ax.set_xlabel("signed mu (per input range)")
+    axes[0].set_yticks(np.arange(len(names)), names)
+    fig.suptitle("Morris signed effects [95 % t]: green side = raising the input moves toward the study",
+                 fontsize=10)
+    fig.tight_layout()
+    dest = fig_dir / "signed_effects.png"
+    fig.savefig(dest, dpi=120)
+    plt.close(fig)
+    return dest
 
 
 def _plots(out: Path, res: dict[str, Any]) -> None:

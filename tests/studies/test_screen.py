@@ -122,7 +122,7 @@ def test_report_from_stored_rows_and_design_guard(tmp_path):
         screen.report(tmp_path / "empty")
 
 
-def test_signed_effects_of_a_linear_response_and_the_inputs_toward_the_study():
+def test_signed_effects_of_a_linear_response_and_the_inputs_toward_the_study(tmp_path):
     x = screen.sample(4, seed=1)
     span = np.array([f.hi - f.lo for f in screen.FACTORS])
     coef = np.zeros(len(screen.FACTORS))
@@ -146,6 +146,7 @@ def test_signed_effects_of_a_linear_response_and_the_inputs_toward_the_study():
     effects, moves = screen.toward_study(x, outs)
     assert effects["rate_no-ring"]["mu"][0] < 0 < effects["rate_gap"]["mu"][0]
     assert moves == ["raising mu", "lowering mu_floor"]
+    assert screen._signed_plot(tmp_path, effects).stat().st_size > 0
     # one trajectory: no interval, so nothing is resolved
     x1 = x[: len(screen.FACTORS) + 1]
     assert screen.toward_study(x1, outs)[1] == []
