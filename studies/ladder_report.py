@@ -176,7 +176,12 @@ def rectification_markdown(recs: list[dict[str, Any]], design: str = "ring",
 
 
 def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
-    """What ran: per run and Gamma, finished / failed / planned evaluations (the manifest's ``planned``)."""
+    """What ran: per run and Gamma, finished / failed / planned evaluations (the manifest's ``planned``).
+
+    The wall column is the median of the rows' ``wall_time_s``: the evaluation's own wall time,
+    summed over every process that ran part of it when it resumed from a checkpoint (``eval_wall_s``
+    counts only the last one's), bed preparation apart; rows without it fall back to ``eval_wall_s``.
+    """
     n_all = (len(manifest.get("designs", {})) or 1) * (len(manifest.get("seeds", [])) or 1)
     planned: dict = defaultdict(int)
     for eid in manifest.get("planned", []):
@@ -187,8 +192,10 @@ def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
     for r in rows:
         key = (r["run"], float(r["gamma"]))
         cnt[key][0 if r.get("status") == "ok" else 1] += 1
-        if r.get("eval_wall_s") is not None:
-            walls[key].append(r["eval_wall_s"])
+        wall = r.get("wall_time_s")
+        wall = r.get("eval_wall_s") if wall is None or wall != wall else wall
+        if wall is not None:
+            walls[key].append(wall)
     table = []
     for run in manifest.get("runs", {}):
         for g in manifest.get("gammas", []):
@@ -196,7 +203,7 @@ def coverage_markdown(rows, manifest: dict[str, Any]) -> str:
             w = walls.get((run, float(g)))
             n = planned[(run, float(g))] if "planned" in manifest else n_all
             table.append([run, f"{g:g}", ok, bad, n, f"{np.median(w):.0f} (median)" if w else "–"])
-    heads = ["run", "Gamma", "finished", "failed", "planned", "wall s per evaluation"]
+    heads = ["run", "Gamma", "finished", "failed", "planned", "wall s per evaluation (across resumes)"]
     return _markdown(heads, table)
 
 

@@ -98,6 +98,13 @@ def test_manifest_keeps_what_each_invocation_asked(tmp_path):
     assert man["planned"] == sorted([*old, "fast-4s/G1/ring/s5"])
     md = lr.coverage_markdown([], man)
     assert "| dt-25 | 1 | 0 | 0 | 4 |" in md and "| fast-4s | 1 | 0 | 0 | 1 |" in md
+    # an evaluation resumed from a checkpoint: its wall is the sum over processes (wall_time_s),
+    # not the last process's (eval_wall_s)
+    resumed = {"run": "dt-25", "gamma": 1.0, "status": "ok", "wall_time_s": 3000.0, "eval_wall_s": 400.0}
+    old_row = {"run": "fast-4s", "gamma": 1.0, "status": "ok", "eval_wall_s": 120.0}
+    md = lr.coverage_markdown([resumed, old_row], man)
+    assert "| dt-25 | 1 | 1 | 0 | 4 | 3000 (median) |" in md
+    assert "| fast-4s | 1 | 1 | 0 | 1 | 120 (median) |" in md
 
 
 def test_run_rejects_bad_read_times():
