@@ -29,7 +29,7 @@ from .ladder_stats import (
     toppling_analysis,
     toppling_angle,
 )
-from .rungs import METRICS, load, rung_table, stored_series
+from .rungs import METRICS, RECTIFICATION, load, rung_table, stored_series
 
 
 # ------------------------------------------------------------------------------ output
@@ -152,6 +152,28 @@ def paired_markdown(diffs: list[dict[str, Any]], max_listed: int = 8) -> str:
                      f"{r['beds_cheap']} and {r['beds_rich']} independent beds)")
                   for r in c["significant"]]
     return "\n".join(lines)
+
+
+def rectification_differences_markdown(diffs: list[dict[str, Any]]) -> str:
+    """One row per comparison and design: cheaper - richer of the ratchet and of the rectified fraction.
+
+    ``diffs`` are :func:`studies.ladder_stats.paired_differences` with ``metrics=RECTIFICATION``.
+    """
+    heads = ["Gamma", "richer rung", "cheaper rung", "design", "beds",
+             "ratchet cheaper - richer (deg/period)", "rectified fraction cheaper - richer"]
+    rows = []
+    for c in diffs:
+        by_design: dict[str, dict[str, dict[str, Any]]] = {}
+        for r in c["per_design"]:
+            by_design.setdefault(r["design"], {})[r["metric"]] = r
+        for d, ms in by_design.items():
+            any_r = next(iter(ms.values()))
+            beds = (f"{any_r['beds']}" if c["paired"] else
+                    f"{any_r['beds_cheap']} and {any_r['beds_rich']} ({_unpaired_why(c)}: Welch)")
+            rows.append([f"{c['gamma']:g}", c["rich"], c["cheap"], d, beds]
+                        + [_ci(ms[m]["diff"]) + (" *" if ms[m]["significant"] else "") if m in ms else "–"
+                           for m in RECTIFICATION])
+    return _markdown(heads, rows)
 
 
 def contrast_markdown(recs: list[dict[str, Any]], design: str = "ring", reference: str = "no-ring") -> str:
@@ -301,6 +323,8 @@ def write_report(out: str | Path) -> list[Path]:
     cases = [(rich, cheap, g) for g in sorted({k[1] for k in table}) for rich, cheap in COMPARISONS]
     comps = [c for case in cases if (c := compare(table, *case)) is not None]
     diffs = [c for case in cases if (c := paired_differences(table, *case)) is not None]
+    rect_diffs = [c for case in cases
+                  if (c := paired_differences(table, *case, metrics=RECTIFICATION)) is not None]
     ring = contrast(table)
     rect = rectification_summary(table)
     over = ratchet_time.over_time(rows, lambda eid: stored_series(series_dir, eid))
@@ -356,6 +380,13 @@ def write_report(out: str | Path) -> list[Path]:
         "",
         rectification_markdown(rect) if rect else "(no rung with the measure yet)",
         "",
+        "Between rungs, design by design: the cheaper rung minus the richer, paired on the beds both "
+        "ran (95 % Student t; `*`: the interval excludes zero), or Welch's where they started from "
+        "other grains. Whether a cheaper rung rectifies as the richer one does.",
+        "",
+        rectification_differences_markdown(rect_diffs) if rect_diffs
+        else "(no pair of rungs with the measure on 3 shared beds yet)",
+        "",
         "## Rectification over time",
         "",
         "Runs longer than 1 s, split into 1 s windows (studies.ratchet_time): per window the "
@@ -396,6 +427,7 @@ def write_report(out: str | Path) -> list[Path]:
     (out / "summary.json").write_text(
         json.dumps(
             clean({"summary": summary, "comparisons": comps, "paired_differences": diffs,
+                   "rectification_differences": rect_diffs,
                    "ring_minus_no_ring": ring, "rectification": rect, "rectification_over_time": over,
                    "toppling": topple,
                    "toppling_angle": angle}),

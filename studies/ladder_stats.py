@@ -154,9 +154,10 @@ def compare(
 
 
 def paired_differences(
-    table, rich: str, cheap: str, gamma: float, min_beds: int = 3, paired: bool | None = None
+    table, rich: str, cheap: str, gamma: float, min_beds: int = 3, paired: bool | None = None,
+    metrics: tuple[str, ...] = METRICS,
 ) -> dict[str, Any] | None:
-    """``cheap - rich`` per design and metric (:data:`METRICS`), paired on the shared beds.
+    """``cheap - rich`` per design and metric (``metrics``, default :data:`METRICS`), paired on shared beds.
 
     Each difference is a mean with its 95 % Student-t interval over the beds both rungs ran
     for that design (designs with fewer than ``min_beds`` shared beds are left out). A
@@ -173,6 +174,10 @@ def paired_differences(
     the beds each ran (``min_beds`` on each side),
     and ``pooled`` is the mean over designs of those differences
     (:func:`agents.stats.stratified_welch_difference`). ``paired`` in the result says which.
+
+    ``metrics=RECTIFICATION`` compares the rectification measure (:data:`studies.rungs.RECTIFICATION`)
+    instead; a bed whose row lacks a metric (stored before the measure, or no whole period after
+    the ramp before a topple) is left out of that metric's difference.
     """
     a, b = table.get((rich, gamma)), table.get((cheap, gamma))
     if not a or not b:
@@ -180,15 +185,16 @@ def paired_differences(
     n_other = other_beds(a, b)
     if paired is None:
         paired = shares_beds(rich, cheap) and n_other == 0
-    per, pooled = [], {m: [] for m in METRICS}
+    per, pooled = [], {m: [] for m in metrics}
     for d in sorted(set(a) & set(b)):
-        if paired:
-            seeds_a = seeds_b = sorted(set(a[d]) & set(b[d]))
-        else:
-            seeds_a, seeds_b = sorted(a[d]), sorted(b[d])
-        if min(len(seeds_a), len(seeds_b)) < min_beds:
-            continue
-        for m in METRICS:
+        for m in metrics:
+            if paired:
+                seeds_a = seeds_b = sorted(s for s in set(a[d]) & set(b[d]) if m in a[d][s] and m in b[d][s])
+            else:
+                seeds_a = sorted(s for s in a[d] if m in a[d][s])
+                seeds_b = sorted(s for s in b[d] if m in b[d][s])
+            if min(len(seeds_a), len(seeds_b)) < min_beds:
+                continue
             da = {s: a[d][s][m] for s in seeds_a}
             db = {s: b[d][s][m] for s in seeds_b}
             if paired:
@@ -218,7 +224,7 @@ def paired_differences(
         "significant": sig,
         "per_design": per,
         "pooled": {m: ((*interval(v), len(v)) if paired else stratified_welch_difference(v))
-                   for m, v in pooled.items()},
+                   for m, v in pooled.items() if v},
     }
 
 

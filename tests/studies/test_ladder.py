@@ -213,6 +213,33 @@ def test_paired_differences_see_a_shift_and_not_noise():
     assert ls.paired_differences(table, "rich", "missing", 1.0) is None
 
 
+def test_rectification_between_rungs_is_paired_on_the_beds_with_the_measure():
+    spread = [-0.6, 0.2, -0.4, 0.6, -0.2, 0.4]
+    rich = {("r", 1.0): {"no-ring": {}, "ring": {}}}
+    cheap = {("c", 1.0): {"no-ring": {}, "ring": {}}}
+    for s, e in enumerate(spread):
+        base = {m: 1.0 for m in rungs.METRICS}
+        rich[("r", 1.0)]["no-ring"][s] = {**base, "ratchet": 1.5 + e, "rect_fraction": 0.7 + e / 10}
+        rich[("r", 1.0)]["ring"][s] = {**base, "ratchet": 3.0 + e, "rect_fraction": 0.5 + e / 10}
+        # the cheaper rung: the No-ring ratchets 1 deg/period less on every bed, the Ring alike;
+        # bed 5's No-ring toppled before a whole period (no measure)
+        nr = {**base, "ratchet": 0.5 + e, "rect_fraction": 0.7 + e / 10} if s != 5 else dict(base)
+        cheap[("c", 1.0)]["no-ring"][s] = nr
+        cheap[("c", 1.0)]["ring"][s] = {**base, "ratchet": 3.0 + e, "rect_fraction": 0.5 + e / 10}
+    table = {**rich, **cheap}
+    d = ls.paired_differences(table, "r", "c", 1.0, paired=True, metrics=rungs.RECTIFICATION)
+    by = {(r["design"], r["metric"]): r for r in d["per_design"]}
+    assert by[("no-ring", "ratchet")]["beds"] == 5 and by[("ring", "ratchet")]["beds"] == 6
+    nr, ring = by[("no-ring", "ratchet")], by[("ring", "ratchet")]
+    assert nr["diff"][0] == pytest.approx(-1.0) and nr["significant"]
+    assert ring["diff"][0] == pytest.approx(0.0) and not ring["significant"]
+    assert d["n_tests"] == 4 and d["n_significant"] == 1 and set(d["pooled"]) == set(rungs.RECTIFICATION)
+    md = lr.rectification_differences_markdown([d])
+    assert "| 1 | r | c | no-ring | 5 | -1" in md and " *" in md.split("no-ring")[1].split("\n")[0]
+    # the default metrics are the tilt, sink and loss, untouched by the measure's absence
+    assert ls.paired_differences(table, "r", "c", 1.0, paired=True)["n_tests"] == 8
+
+
 def test_rungs_in_other_boxes_are_compared_unpaired():
     runs = ladder.runs()
     # fast's family (the stiffer and time-step runs re-settle fast's beds) against the other boxes
