@@ -331,11 +331,13 @@ class EvalPool:
             self._heal()
 
     # -- waiting -------------------------------------------------------------------------------
-    def wait_any(self, futures: Iterable) -> tuple[list, list]:
-        """Block until one of ``futures`` is done; returns (done, pending).
+    def wait_any(self, futures: Iterable, timeout: float | None = None) -> tuple[list, list]:
+        """Block until one of ``futures`` is done, or ``timeout`` seconds pass; returns (done, pending).
 
         A future whose worker died is resubmitted here (see the class docs) and stays pending; one
-        lost twice is done and its ``result()`` raises :class:`WorkerLost`.
+        lost twice is done and its ``result()`` raises :class:`WorkerLost`. With a ``timeout``
+        (s), ``done`` is empty when none finished in time (a caller refreshing a progress display
+        waits this way); the in-process pool runs the next future to its end and ignores it.
         """
         futures = list(futures)
         if self.kind == "serial":  # run the first unfinished one now, in this process
@@ -343,18 +345,27 @@ class EvalPool:
             if todo:
                 todo[0].run()
             return [f for f in futures if f.done()], [f for f in futures if not f.done()]
+        if timeout is not None and timeout < 0:
+            raise ValueError(f"timeout must be >= 0 seconds or None, got {timeout}")
+        deadline = None if timeout is None else time.monotonic() + timeout
         while True:
             self._check()
             done = [f for f in futures if f.done()]
             if done or not futures:
                 return done, [f for f in futures if not f.done()]
+            left = None if deadline is None else deadline - time.monotonic()
+            if left is not None and left <= 0:
+                return [], futures
             inner = [f._inner for f in futures]
             if self.kind == "dask":
                 from dask.distributed import wait
 
-                wait(inner, return_when="FIRST_COMPLETED")
+                try:
+                    wait(inner, timeout=left, return_when="FIRST_COMPLETED")
+                except TimeoutError:
+                    pass
             else:
-                cf.wait(inner, return_when=cf.FIRST_COMPLETED)
+                cf.wait(inner, timeout=left, return_when=cf.FIRST_COMPLETED)
 
     def close(self, cancel: bool = False) -> None:
         """Shut the pool down (cancelling queued work when ``cancel``)."""

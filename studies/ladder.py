@@ -57,6 +57,7 @@ import itertools
 import json
 import math
 import time
+from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -514,6 +515,32 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     return row
 
 
+PROGRESS_REFRESH_S = 30.0
+"""How often (wall s) the ladder's progress bar re-reads the checkpoints of the evaluations in flight."""
+
+
+def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2) -> str:
+    """One short line on the evaluations of ``eval_ids`` in flight: how far each has shaken.
+
+    Reads each one's checkpoint in ``ckpt_dir`` (:func:`shake_env.checkpoint.describe`; written
+    every 2 minutes): ``"strict-8s/G1/ring/s1 2.1/8 s, ... (+N)"``, the least advanced first, at
+    most ``limit`` named. Empty when none has written a checkpoint yet.
+    """
+    from shake_env.checkpoint import describe
+
+    got = []
+    for eid in eval_ids:
+        path = Path(ckpt_dir) / f"{eid.replace('/', '__')}.ckpt"
+        if not path.exists():
+            continue
+        d = describe(path)
+        if d["error"] is None and d["duration_s"] > 0:
+            got.append((d["shaken_s"] / d["duration_s"], f"{eid} {d['shaken_s']:.1f}/{d['duration_s']:g} s"))
+    got.sort()
+    line = ", ".join(text for _, text in got[:limit])
+    return line + (f" (+{len(got) - limit})" if len(got) > limit else "")
+
+
 def _digest_file(ckpt: Path) -> Path:
     return Path(ckpt).with_suffix(".bed_digest")
 
@@ -696,7 +723,11 @@ def run_ladder(
     with EvalPool(workers, scheduler) as pool:
         pending = [pool.submit(run_task, t) for t in todo]
         while pending:
-            done, pending = pool.wait_any(pending)
+            done, pending = pool.wait_any(pending, timeout=PROGRESS_REFRESH_S if bar is not None else None)
+            if bar is not None and not done:  # still running: say how far the evaluations in flight are
+                line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending])
+                if line:
+                    bar.set_postfix_str(f"in flight: {line}")
             for f in done:
                 try:
                     row = f.result()

@@ -59,6 +59,10 @@ def test_process_pool_retries_a_killed_evaluation(tmp_path, capfd):
     with EvalPool(workers=2) as pool:
         futs = [pool.submit(_square, 3, 0.5), pool.submit(_die_once, str(tmp_path / "m"), 7),
                 pool.submit(_square, 4, 0.2), pool.submit(_square, 5)]
+        # with a timeout, nothing finished in time returns nothing done (it sleeps 0.5 s)
+        assert pool.wait_any(futs[:1], timeout=0.01) == ([], futs[:1])
+        with pytest.raises(ValueError, match="timeout"):
+            pool.wait_any(futs[:1], timeout=-1.0)
         assert _collect(pool, futs) == [9, 7, 16, 25]
         assert futs[1].losses == 1 and futs[0].losses == 0
     err = capfd.readouterr().err
@@ -111,6 +115,7 @@ def test_dask_local_cluster_retries_a_killed_evaluation(tmp_path, capfd):
         before = client.run_on_scheduler(lambda dask_scheduler: dask_scheduler.allowed_failures)
         pool = EvalPool(client=client)
         futs = [pool.submit(_die_once, str(tmp_path / "m"), 7), pool.submit(_square, 3, 0.2)]
+        assert pool.wait_any(futs[1:], timeout=0.01) == ([], futs[1:])  # it sleeps 0.2 s
         assert _collect(pool, futs) == [7, 9]
         assert futs[0].losses == 1
         pool.close()

@@ -464,3 +464,29 @@ def test_a_resumed_evaluation_keeps_the_digest_of_the_bed_it_started_from(tmp_pa
     side.write_text("sha256:there\n")
     n = len(calls)
     assert ladder.started_digest(ckpt, here) == "sha256:there" and len(calls) == n  # a resume
+
+
+def test_the_progress_line_says_how_far_evaluations_in_flight_have_shaken(bed_cache, tmp_path, monkeypatch):
+    from shake_env import checkpoint as ck
+
+    folder = tmp_path / "checkpoints"
+    sc = Scenario(name="s", gamma=1.0, duration=0.2)
+    orig, n = ck.Writer.__call__, [0]
+
+    def crash_at_ninth(self, sim):  # checkpoint eight times, then crash as a stopped job would
+        n[0] += 1
+        if n[0] == 9:
+            raise RuntimeError("crash")
+        orig(self, sim)
+
+    monkeypatch.setattr(ck.Writer, "__call__", crash_at_ninth)
+    with pytest.raises(RuntimeError, match="crash"):
+        evaluate(Design.ring(), sc, seed=0, preset=TINY, cache_dir=bed_cache,
+                 checkpoint=folder / "run__G1__ring__s0.ckpt", checkpoint_every=0.0)
+    shaken = ck.describe(folder / "run__G1__ring__s0.ckpt")["shaken_s"]
+    assert 0 < shaken < 0.2
+    (folder / "run__G1__no-ring__s0.ckpt").write_bytes(b"damaged")  # unreadable: left out
+    ids = ["run/G1/ring/s0", "run/G1/no-ring/s0", "run/G1/ring/s1"]  # s1: no checkpoint yet
+    assert ladder.in_flight(folder, ids) == f"run/G1/ring/s0 {shaken:.1f}/0.2 s"
+    assert ladder.in_flight(folder, ids, limit=0) == " (+1)"
+    assert ladder.in_flight(tmp_path / "nowhere", ids) == ""
