@@ -190,7 +190,7 @@ def rectification_markdown(recs: list[dict[str, Any]], design: str = "ring",
     heads = ["Gamma", "rung", "beds", f"{reference} ratchet (abs, deg/period)", f"{design} ratchet",
              f"{design} - {reference} ratchet", f"{reference} rectified fraction", f"{design} fraction",
              f"{design} - {reference} fraction"]
-    rows = [[f"{r['gamma']:g}", r["rung"], f"{r['beds']}" + ("" if r["paired"] else " (Welch)"),
+    rows = [[f"{r['gamma']:g}", r["rung"], f"{r['beds']}" + (" (Welch)" if r.get("other_grains") else ""),
              _ci(r[f"{reference}_ratchet"]), _ci(r[f"{design}_ratchet"]), _ci(r["diff_ratchet"]),
              _ci(r[f"{reference}_rect_fraction"]), _ci(r[f"{design}_rect_fraction"]),
              _ci(r["diff_rect_fraction"])] for r in recs]

@@ -274,8 +274,9 @@ def rectification_summary(table, design: str = "ring", reference: str = "no-ring
             continue
         rec: dict[str, Any] = {"rung": rung, "gamma": g, "beds": len(set(xs) & set(ys))}
         seeds = sorted(set(xs) & set(ys))
-        paired = _unequal_beds(xs, ys) == 0 and len(seeds) >= 2
-        rec["paired"] = paired
+        other = _unequal_beds(xs, ys)
+        paired = other == 0 and len(seeds) >= 2
+        rec["paired"], rec["other_grains"] = paired, other > 0
         for m in RECTIFICATION:
             x = {s: v.get(m, math.nan) for s, v in xs.items()}
             y = {s: v.get(m, math.nan) for s, v in ys.items()}

@@ -238,6 +238,13 @@ def test_rectification_between_rungs_is_paired_on_the_beds_with_the_measure():
     assert "| 1 | r | c | no-ring | 5 | -1" in md and " *" in md.split("no-ring")[1].split("\n")[0]
     # the default metrics are the tilt, sink and loss, untouched by the measure's absence
     assert ls.paired_differences(table, "r", "c", 1.0, paired=True)["n_tests"] == 8
+    # Ring against No-ring within a rung: one bed is not "Welch"; a bed on other grains is
+    one = {("one", 1.0): {d: {0: dict(v[0])} for d, v in rich[("r", 1.0)].items()}}
+    (rec,) = ls.rectification_summary(one)
+    assert not rec["paired"] and "| one | 1 |" in lr.rectification_markdown([rec])
+    rich[("r", 1.0)]["ring"][2]["bed"] = "sha256:elsewhere"
+    (rec,) = ls.rectification_summary(rich)
+    assert not rec["paired"] and "| r | 6 (Welch) |" in lr.rectification_markdown([rec])
 
 
 def test_rungs_in_other_boxes_are_compared_unpaired():
