@@ -237,46 +237,126 @@ def _save(plt, fig, path: Path) -> Path:
     return path
 
 
-def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
-    """Per run and Gamma: h(t) and |theta|(t), mean and 95 % band over beds, one line per design."""
-    from shake_env.plots import pyplot
-
-    plt = pyplot()
+def _stored_by_run(rows, series_dir: Path) -> dict:
+    """``{(run, Gamma): {design: [(row, series), ...]}}`` over the finished evaluations with series."""
     groups: dict = defaultdict(lambda: defaultdict(list))
     for row in rows:
         if row.get("status") == "ok":
             s = stored_series(series_dir, row["eval_id"])
             if s is not None:
                 groups[(row["run"], float(row["gamma"]))][row["design_label"]].append((row, s))
+    return groups
+
+
+def _band(items, key: str, grid: np.ndarray) -> tuple[np.ndarray, np.ndarray, tuple[float, float]]:
+    """Mean over beds of ``key`` on ``grid``, its 95 % Student-t half-width, the beds' curves' range.
+
+    ``theta_deg`` is read as |theta|. The axes show the curves' range: with few beds the band is
+    wider than the beds' spread and is cut there. A toppled run lies at 90 deg from its topple
+    on; its sink holds the last sample. One bed: no band.
+    """
+    from scipy import stats
+
+    curves = []
+    for r, s in items:
+        y = np.abs(s[key]) if key == "theta_deg" else s[key]
+        yi = np.interp(grid, s["t"], y)  # holds the last sample (a toppled run's sink)
+        if r.get("toppled") and key == "theta_deg":
+            yi[grid > s["t"][-1]] = TOPPLED_DEG  # toppled: lies at 90 deg from then on
+        curves.append(yi)
+    c = np.array(curves)
+    m = np.nanmean(c, axis=0)
+    span = (float(np.nanmin(c)), float(np.nanmax(c)))
+    if len(c) < 2:
+        return m, np.zeros_like(m), span
+    return m, stats.t.ppf(0.975, len(c) - 1) * np.nanstd(c, axis=0, ddof=1) / np.sqrt(len(c)), span
+
+
+def _limit(ax, spans: list[tuple[float, float]]) -> None:
+    """Set the y range of ``ax``: the beds' curves (``spans``), 5 % margin; a band past it is cut."""
+    lo, hi = min(a for a, _ in spans), max(b for _, b in spans)
+    pad = 0.05 * (hi - lo) or 1.0
+    ax.set_ylim(lo - pad, hi + pad)
+
+
+def plot_bands(rows, series_dir: Path, folder: Path) -> list[Path]:
+    """Per run and Gamma: h(t) and |theta|(t), mean and 95 % t-band over beds, one line per design."""
+    from shake_env.plots import pyplot
+
+    plt = pyplot()
     paths = []
     folder.mkdir(parents=True, exist_ok=True)
-    for (run, g), by_design in sorted(groups.items()):
+    for (run, g), by_design in sorted(_stored_by_run(rows, series_dir).items()):
         fig, axes = plt.subplots(1, 2, figsize=(12, 4.5))
+        spans: dict[str, list] = {"h_mm": [], "theta_deg": []}
         for k, (d, items) in enumerate(sorted(by_design.items())):
             dur = max(r["duration"] for r, _ in items)
             grid = np.linspace(0.0, dur, round(dur * 50) + 1)
             for ax, key in zip(axes, ("h_mm", "theta_deg"), strict=True):
-                curves = []
-                for r, s in items:
-                    y = np.abs(s[key]) if key == "theta_deg" else s[key]
-                    yi = np.interp(grid, s["t"], y)  # holds the last sample (a toppled run's sink)
-                    if r.get("toppled") and key == "theta_deg":
-                        yi[grid > s["t"][-1]] = TOPPLED_DEG  # toppled: lies at 90 deg from then on
-                    curves.append(yi)
-                c = np.array(curves)
-                m = np.nanmean(c, axis=0)
-                n = np.sum(np.isfinite(c), axis=0)
-                sd = np.nanstd(c, axis=0, ddof=1) if len(c) > 1 else np.zeros_like(m)
-                half = 1.96 * sd / np.sqrt(np.maximum(n, 1))
+                m, half, span = _band(items, key, grid)
+                spans[key].append(span)
                 color = f"C{k % 10}"
                 ax.plot(grid, m, color=color, label=f"{d} ({len(items)} beds)")
                 ax.fill_between(grid, m - half, m + half, color=color, alpha=0.15, linewidth=0)
+        for ax, key in zip(axes, ("h_mm", "theta_deg"), strict=True):
+            _limit(ax, spans[key])
         axes[0].set(xlabel="shaking time t (s)", ylabel="sink h (mm)", title=f"{run}, Gamma = {g:g}: h(t)")
         axes[1].set(xlabel="shaking time t (s)", ylabel="|tilt| (deg)", title="|theta|(t) (toppled = 90)")
         axes[1].legend(fontsize=7, ncol=2)
         for ax in axes:
             ax.grid(alpha=0.3)
         paths.append(_save(plt, fig, folder / f"bands_{run}_G{g:g}.png"))
+    return paths
+
+
+def long_pairs(comparisons=COMPARISONS) -> list[tuple[str, str]]:
+    """The (richer, cheaper) pairs of runs that :data:`studies.ladder.COMPARISONS` compares past 1 s."""
+    out = []
+    for rich, cheap in comparisons:
+        (r, tr), (c, tc) = rich.split("@"), cheap.split("@")
+        if float(tr.rstrip("s")) > 1.0 and tr == tc and r != c and (r, c) not in out:
+            out.append((r, c))
+    return out
+
+
+def plot_pairs(rows, series_dir: Path, folder: Path, pairs=None) -> list[Path]:
+    """Per pair of runs compared over time (:func:`long_pairs`) and Gamma: |theta|(t) and h(t) of both.
+
+    One panel per design and quantity: the richer run solid, the cheaper dashed, each the mean
+    with its 95 % t-band over beds, on the time both ran. ``pair_<richer>_vs_<cheaper>_G<Gamma>.png``.
+    """
+    from shake_env.plots import pyplot
+
+    plt = pyplot()
+    groups = _stored_by_run(rows, series_dir)
+    paths = []
+    folder.mkdir(parents=True, exist_ok=True)
+    for rich, cheap in long_pairs() if pairs is None else pairs:
+        for g in sorted({k[1] for k in groups if k[0] == rich} & {k[1] for k in groups if k[0] == cheap}):
+            a, b = groups[(rich, g)], groups[(cheap, g)]
+            designs = sorted(set(a) & set(b))
+            if not designs:
+                continue
+            fig, axes = plt.subplots(2, len(designs), figsize=(5.5 * len(designs), 7), squeeze=False)
+            for j, d in enumerate(designs):
+                dur = min(max(r["duration"] for r, _ in a[d]), max(r["duration"] for r, _ in b[d]))
+                grid = np.linspace(0.0, dur, round(dur * 50) + 1)
+                for i, key in enumerate(("theta_deg", "h_mm")):
+                    ax, spans = axes[i][j], []
+                    for run, items, style, color in ((rich, a[d], "-", "C0"), (cheap, b[d], "--", "C1")):
+                        m, half, span = _band(items, key, grid)
+                        spans.append(span)
+                        ax.plot(grid, m, style, color=color, label=f"{run} ({len(items)} beds)")
+                        ax.fill_between(grid, m - half, m + half, color=color, alpha=0.15, linewidth=0)
+                    _limit(ax, spans)
+                    ax.grid(alpha=0.3)
+                    ax.set(xlabel="shaking time t (s)",
+                           ylabel="|tilt| (deg, toppled = 90)" if key == "theta_deg" else "sink h (mm)")
+                axes[0][j].set_title(f"{d}, Gamma = {g:g}")
+                axes[0][j].legend(fontsize=7)
+            fig.suptitle(f"{rich} (solid) against {cheap} (dashed): mean and 95 % t-band over beds "
+                         "(axes: the beds' range)")
+            paths.append(_save(plt, fig, folder / f"pair_{rich}_vs_{cheap}_G{g:g}.png"))
     return paths
 
 
@@ -331,8 +411,8 @@ def write_report(out: str | Path) -> list[Path]:
     topple = toppling_analysis(rows, series_dir)
     angle = toppling_angle(topple)
     figs = out / "figures"
-    paths = (plot_bands(rows, series_dir, figs) + plot_ladder(summary, figs)
-             + ratchet_time.plot_over_time(over, figs))
+    paths = (plot_bands(rows, series_dir, figs) + plot_pairs(rows, series_dir, figs)
+             + plot_ladder(summary, figs) + ratchet_time.plot_over_time(over, figs))
     n_ok = sum(r.get("status") == "ok" for r in rows)
     text = [
         f"# Fidelity ladder: {out}",

@@ -68,6 +68,10 @@ def test_time_rungs_are_read_from_one_longer_run_and_resume(bed_cache, tmp_path)
     text = (out / "report.md").read_text()
     assert "## What ran" in text and "long@0.2s" in text and all(p.exists() for p in paths)
     assert any(p.suffix == ".png" for p in paths)
+    # two runs compared over time: one figure of both, per Gamma
+    (pair,) = lr.plot_pairs(rows, series, out / "figs", pairs=[("long", "short")])
+    assert pair.name == "pair_long_vs_short_G1.png" and pair.stat().st_size > 0
+    assert lr.plot_pairs(rows, series, out / "figs", pairs=[("long", "missing")]) == []
     # rows stored before digests were recorded get one back where this machine's bed is theirs;
     # a row whose bed had another density (made on other grains) is marked unverified
     store = ResultsStore(out / "results.csv")
@@ -105,6 +109,12 @@ def test_manifest_keeps_what_each_invocation_asked(tmp_path):
     md = lr.coverage_markdown([resumed, old_row], man)
     assert "| dt-25 | 1 | 1 | 0 | 4 | 3000 (median) |" in md
     assert "| fast-4s | 1 | 1 | 0 | 1 | 120 (median) |" in md
+
+
+def test_long_pairs_are_the_runs_compared_past_one_second():
+    comps = [("a@2s", "b@2s"), ("a@4s", "b@4s"), ("c@1s", "d@1s"), ("e@2s", "e@1s"), ("f@4s", "g@2s")]
+    assert lr.long_pairs(comps) == [("a", "b")]
+    assert {("strict-8s", "fast-kept-8s"), ("paper-2s", "spec-kept-2s")} <= set(lr.long_pairs())
 
 
 def test_run_rejects_bad_read_times():
