@@ -568,6 +568,64 @@ UNVERIFIED = "unverified:"
 """Prefix of the ``bed_digest`` that :func:`backfill_bed_digests` gives rows it cannot tie to a bed here."""
 
 
+def compared_with(run: str, comparisons=COMPARISONS) -> set[str]:
+    """``run`` and the runs it is compared with in ``comparisons`` (rungs ``<run>@<t>s``)."""
+    out = {run}
+    for a, b in comparisons:
+        ra, rb = a.split("@")[0], b.split("@")[0]
+        if run in (ra, rb):
+            out |= {ra, rb}
+    return out
+
+
+def bed_conflicts(rows: Iterable[dict[str, Any]], eid: str, run: str, seed: int, digest: str,
+                  run_table: dict[str, Run] | None = None, comparisons=COMPARISONS) -> list[tuple[str, str]]:
+    """The runs paired with ``run`` whose stored rows of bed ``seed`` started from other grains.
+
+    ``rows`` are results rows (``run``, ``seed``, ``bed_digest``); ``digest`` is the bed that
+    evaluation ``eid`` of ``run`` started from. ``run``'s own other designs and the runs of
+    its bed family it is compared with (:func:`compared_with`) pair bed for bed only where
+    the digests are equal (:func:`studies.ladder_stats.other_beds`): a seed deposited on
+    another machine can hold other grains, and then every comparison between the two falls
+    back to Welch's test. Returns sorted ``[(other run, its digest)]``; rows without a
+    verified digest and ``eid``'s own are left out.
+    """
+    table = runs() if run_table is None else run_table
+    if run not in table or not digest or digest.startswith(UNVERIFIED):
+        return []
+    family = bed_family(table[run])
+    partners = {r for r in compared_with(run, comparisons) if r in table and bed_family(table[r]) == family}
+    found = set()
+    for r in rows:
+        theirs = str(r.get("bed_digest") or "")
+        if (r.get("run") in partners and r.get("eval_id") != eid and theirs and theirs != digest
+                and not theirs.startswith(UNVERIFIED) and r.get("seed") is not None
+                and int(r["seed"]) == int(seed)):
+            found.add((r["run"], theirs))
+    return sorted(found)
+
+
+def _warn_bed_conflicts(rows, eid: str, run: str, seed: int, digest: str, table, warned: set) -> None:
+    """Warn once per (run, seed) that evaluation ``eid`` will not pair with runs on other grains."""
+    if (run, seed) in warned:
+        return
+    clash = bed_conflicts(rows, eid, run, seed, digest, table)
+    if not clash:
+        return
+    warned.add((run, seed))
+    import warnings
+
+    others = ", ".join(f"{o} ({d})" for o, d in clash)
+    warnings.warn(
+        f"{eid} started from bed {digest}, but bed {seed} of {others} started from other grains "
+        "(deposited on another machine): their differences will not pair on this bed, and the "
+        "report compares these runs by Welch's test. To keep them paired, run a bed seed that "
+        "none of them has run, for all of them, on one machine.",
+        RuntimeWarning,
+        stacklevel=3,
+    )
+
+
 def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, Run] | None = None,
                          progress: bool = True) -> dict[str, int]:
     """Give the rows of ``<out>/results.csv`` stored without a ``bed_digest`` one; returns counts.
@@ -697,7 +755,9 @@ def run_ladder(
     ``desc`` labels the progress bar (the screen runs through here too).
 
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
-    once, so an interrupt loses only the evaluations in flight.
+    once, so an interrupt loses only the evaluations in flight. An evaluation that starts from
+    other grains than stored rows of the same bed seed and bed family (another machine's
+    deposit, :func:`bed_conflicts`) gets a ``RuntimeWarning`` as soon as it starts.
     """
     from agents.pool import EvalPool, WorkerLost
     from agents.store import ResultsStore
@@ -720,13 +780,21 @@ def run_ladder(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=n_total, initial=counts["skipped"], desc=desc, unit="eval")
+    warned: set[tuple[str, int]] = set()  # (run, seed) already warned of other grains
     with EvalPool(workers, scheduler) as pool:
         pending = [pool.submit(run_task, t) for t in todo]
         while pending:
             done, pending = pool.wait_any(pending, timeout=PROGRESS_REFRESH_S if bar is not None else None)
-            if bar is not None and not done:  # still running: say how far the evaluations in flight are
+            if not done:  # still running: check the beds they started from, say how far they are
+                rows = store.rows
+                for f in pending:
+                    t = f.args[0]
+                    side = _digest_file(out / "checkpoints" / f"{t['eval_id'].replace('/', '__')}.ckpt")
+                    if side.exists():
+                        _warn_bed_conflicts(rows, t["eval_id"], t["run"], t["seed"],
+                                            side.read_text().strip(), table, warned)
                 line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending])
-                if line:
+                if line and bar is not None:
                     bar.set_postfix_str(f"in flight: {line}")
             for f in done:
                 try:
@@ -734,6 +802,8 @@ def run_ladder(
                 except WorkerLost as exc:  # its worker died twice (the pool retried once)
                     row = lost_task_row(f.args[0], exc)
                 row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                _warn_bed_conflicts(store.rows, row["eval_id"], row["run"], row["seed"],
+                                    str(row.get("bed_digest") or ""), table, warned)
                 store.append(row)
                 counts[row["status"]] += 1
                 if bar is not None:

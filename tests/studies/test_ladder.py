@@ -507,3 +507,39 @@ def test_the_progress_line_says_how_far_evaluations_in_flight_have_shaken(bed_ca
     assert ladder.in_flight(folder, ids) == f"run/G1/ring/s0 {shaken:.1f}/0.2 s"
     assert ladder.in_flight(folder, ids, limit=0) == " (+1)"
     assert ladder.in_flight(tmp_path / "nowhere", ids) == ""
+
+
+def test_bed_conflicts_name_the_paired_runs_whose_rows_started_from_other_grains():
+    other_box = dem.get_preset("fast")
+    table = {n: ladder.Run(n, "time", TINY, 0.1) for n in ("a", "b", "d")}
+    table["c"] = ladder.Run("c", "box", other_box, 0.1)
+    comps = (("a@0.1s", "b@0.1s"), ("a@0.1s", "c@0.1s"))
+    assert ladder.compared_with("a", comps) == {"a", "b", "c"} and ladder.compared_with("d", comps) == {"d"}
+
+    def row(run, design, seed, digest):
+        return {"eval_id": ladder.eval_id(run, 1.0, design, seed), "run": run, "seed": seed, "bed_digest": digest}
+
+    rows = [row("b", "ring", 3, "sha256:there"), row("b", "ring", 2, "sha256:here"),
+            row("c", "ring", 3, "sha256:box"), row("d", "ring", 3, "sha256:uncompared"),
+            row("a", "ring", 3, ladder.UNVERIFIED + "x"), row("a", "no-ring", 3, "sha256:here")]
+    eid = ladder.eval_id("a", 1.0, "no-ring", 3)
+    conflicts = ladder.bed_conflicts(rows, eid, "a", 3, "sha256:here", table, comps)
+    assert conflicts == [("b", "sha256:there")]  # not c (another box), d (not compared), a's own row
+    assert ladder.bed_conflicts(rows, eid, "a", 2, "sha256:here", table, comps) == []
+    rows.append(row("a", "ring", 3, "sha256:elsewhere"))  # the same run's other design
+    assert ladder.bed_conflicts(rows, eid, "a", 3, "sha256:here", table, comps) == [
+        ("a", "sha256:elsewhere"), ("b", "sha256:there")]
+    assert ladder.bed_conflicts(rows, eid, "a", 3, ladder.UNVERIFIED + "y", table, comps) == []
+
+
+def test_the_ladder_warns_when_an_evaluation_starts_from_other_grains_than_its_pair(bed_cache, tmp_path):
+    table = {"short": ladder.Run("short", "time", TINY, 0.1)}
+    out = tmp_path / "lad"
+    # the Ring of bed 0 ran elsewhere, on another deposit of seed 0
+    ResultsStore(out / "results.csv").append({"eval_id": "short/G1/ring/s0", "run": "short", "seed": 0,
+                                              "design_label": "ring", "bed_digest": "sha256:elsewhere",
+                                              "status": "ok"})
+    kw = dict(gammas=(1.0,), seeds=[0], out=out, workers=0, cache_dir=bed_cache, progress=False,
+              designs={"no-ring": Design.no_ring(), "ring": Design.ring()}, run_table=table)
+    with pytest.warns(RuntimeWarning, match=r"short/G1/no-ring/s0 started from bed sha256:.*short \(sha256:else"):
+        assert ladder.run_ladder(["short"], **kw)["ok"] == 1
