@@ -519,19 +519,22 @@ PROGRESS_REFRESH_S = 30.0
 """How often (wall s) the ladder's progress bar re-reads the checkpoints of the evaluations in flight."""
 
 
-def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2) -> str:
+def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2,
+              since: float | None = None) -> str:
     """One short line on the evaluations of ``eval_ids`` in flight: how far each has shaken.
 
     Reads each one's checkpoint in ``ckpt_dir`` (:func:`shake_env.checkpoint.describe`; written
     every 2 minutes): ``"strict-8s/G1/ring/s1 2.1/8 s, ... (+N)"``, the least advanced first, at
-    most ``limit`` named. Empty when none has written a checkpoint yet.
+    most ``limit`` named. With ``since`` (a ``time.time()``), only checkpoints written since
+    then count: an earlier stop's checkpoint of an evaluation still queued is not in flight.
+    Empty when none has written a checkpoint yet.
     """
     from shake_env.checkpoint import describe
 
     got = []
     for eid in eval_ids:
         path = Path(ckpt_dir) / f"{eid.replace('/', '__')}.ckpt"
-        if not path.exists():
+        if not path.exists() or (since is not None and path.stat().st_mtime < since):
             continue
         d = describe(path)
         if d["error"] is None and d["duration_s"] > 0:
@@ -781,6 +784,7 @@ def run_ladder(
 
         bar = tqdm(total=n_total, initial=counts["skipped"], desc=desc, unit="eval")
     warned: set[tuple[str, int]] = set()  # (run, seed) already warned of other grains
+    started = time.time()
     with EvalPool(workers, scheduler) as pool:
         pending = [pool.submit(run_task, t) for t in todo]
         while pending:
@@ -793,7 +797,7 @@ def run_ladder(
                     if side.exists():
                         _warn_bed_conflicts(rows, t["eval_id"], t["run"], t["seed"],
                                             side.read_text().strip(), table, warned)
-                line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending])
+                line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending], since=started)
                 if line and bar is not None:
                     bar.set_postfix_str(f"in flight: {line}")
             for f in done:

@@ -507,6 +507,13 @@ def test_the_progress_line_says_how_far_evaluations_in_flight_have_shaken(bed_ca
     assert ladder.in_flight(folder, ids) == f"run/G1/ring/s0 {shaken:.1f}/0.2 s"
     assert ladder.in_flight(folder, ids, limit=0) == " (+1)"
     assert ladder.in_flight(tmp_path / "nowhere", ids) == ""
+    import os
+    import time
+
+    stale = time.time() - 600
+    os.utime(folder / "run__G1__ring__s0.ckpt", (stale, stale))  # an earlier stop's, still queued
+    assert ladder.in_flight(folder, ids, since=stale + 1) == ""
+    assert ladder.in_flight(folder, ids, since=stale) == f"run/G1/ring/s0 {shaken:.1f}/0.2 s"
 
 
 def test_bed_conflicts_name_the_paired_runs_whose_rows_started_from_other_grains():
@@ -517,7 +524,8 @@ def test_bed_conflicts_name_the_paired_runs_whose_rows_started_from_other_grains
     assert ladder.compared_with("a", comps) == {"a", "b", "c"} and ladder.compared_with("d", comps) == {"d"}
 
     def row(run, design, seed, digest):
-        return {"eval_id": ladder.eval_id(run, 1.0, design, seed), "run": run, "seed": seed, "bed_digest": digest}
+        eid = ladder.eval_id(run, 1.0, design, seed)
+        return {"eval_id": eid, "run": run, "seed": seed, "bed_digest": digest}
 
     rows = [row("b", "ring", 3, "sha256:there"), row("b", "ring", 2, "sha256:here"),
             row("c", "ring", 3, "sha256:box"), row("d", "ring", 3, "sha256:uncompared"),
@@ -541,5 +549,6 @@ def test_the_ladder_warns_when_an_evaluation_starts_from_other_grains_than_its_p
                                               "status": "ok"})
     kw = dict(gammas=(1.0,), seeds=[0], out=out, workers=0, cache_dir=bed_cache, progress=False,
               designs={"no-ring": Design.no_ring(), "ring": Design.ring()}, run_table=table)
-    with pytest.warns(RuntimeWarning, match=r"short/G1/no-ring/s0 started from bed sha256:.*short \(sha256:else"):
+    clash = r"short/G1/no-ring/s0 started from bed sha256:.*short \(sha256:elsewhere\)"
+    with pytest.warns(RuntimeWarning, match=clash):
         assert ladder.run_ladder(["short"], **kw)["ok"] == 1
