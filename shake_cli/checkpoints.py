@@ -15,7 +15,8 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
         description="List the checkpoint files of evaluations that have not finished (a ladder's, "
                     "screen's or design study's <out>/checkpoints/, or any folder or file given): "
                     "per file the preset, bed seed and scenario, the shaking time reached against "
-                    "the planned one, the evaluation's wall time so far, when it was written, and "
+                    "the planned one, the evaluation's wall time so far and what is left at that "
+                    "pace, when it was written, and "
                     "whether this engine can resume it (another engine's is refused; an unreadable "
                     "file is started over). Rerunning the command that started them resumes them.")
     p.add_argument("paths", nargs="+", metavar="PATH",
@@ -32,6 +33,25 @@ def checkpoint_files(path: Path) -> list[Path]:
         raise ValueError(f"checkpoints: {path} is neither a file nor a folder")
     files = sorted(path.glob("*.ckpt"))
     return files or sorted((path / "checkpoints").glob("*.ckpt"))
+
+
+def wall_left_s(d: dict) -> float:
+    """Wall time still to run at the evaluation's pace so far, s: ``wall * (T - t) / t``.
+
+    ``d`` is :func:`shake_env.checkpoint.describe`'s; ``t`` is the shaking time reached and
+    ``T`` the planned one. The wall so far includes the building's placement before the
+    shaking, so early on this overstates what is left. NaN before any shaking, 0 once toppled.
+    """
+    if d["toppled"]:
+        return 0.0
+    t, total = d["shaken_s"], d["duration_s"]
+    if not (t > 0 and total > 0):
+        return math.nan
+    return d["wall_s"] * max(total - t, 0.0) / t
+
+
+def _duration(s: float) -> str:
+    return f"{s / 3600:.1f} h" if s >= 5400 else f"{s / 60:.0f} min"
 
 
 def run(args: argparse.Namespace) -> int:
@@ -52,8 +72,11 @@ def run(args: argparse.Namespace) -> int:
             frac = d["shaken_s"] / d["duration_s"] if d["duration_s"] > 0 else math.nan
             state = "engine ok" if d["engine_ok"] else "written by another engine: refused on resume"
             bad += not d["engine_ok"]
+            rest = wall_left_s(d)
+            left = f" (about {_duration(rest)} left at that pace)" if rest > 0 else ""
             print(f"  {f.name}: {d['preset']}, bed {d['seed']}, {d['scenario']}: shaken "
                   f"{d['shaken_s']:.2f} of {d['duration_s']:g} s ({100 * frac:.0f} %)"
-                  f"{', toppled' if d['toppled'] else ''}; {d['wall_s'] / 60:.1f} min of wall so far, "
+                  f"{', toppled' if d['toppled'] else ''}; {d['wall_s'] / 60:.1f} min of wall so far"
+                  f"{left}, "
                   f"written {max(now - d['written'], 0) / 60:.0f} min ago; {state}")
     return 1 if bad else 0

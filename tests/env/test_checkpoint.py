@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import importlib
 import json
+import math
 import os
 import signal
 import subprocess
@@ -225,6 +226,12 @@ def test_the_checkpoints_listing_says_how_far_each_evaluation_got(beds, tmp_path
     out = capsys.readouterr().out
     assert "2 evaluation(s) in flight" in out and "unreadable" in out and "engine ok" in out
     assert f"shaken {d['shaken_s']:.2f} of 0.2 s" in out
+    from shake_cli.checkpoints import wall_left_s
+
+    left = wall_left_s(d)  # the pace so far: wall per second shaken, times the seconds to go
+    assert left == pytest.approx(d["wall_s"] * (0.2 - d["shaken_s"]) / d["shaken_s"]) and left > 0
+    assert "left at that pace" in out
+    assert wall_left_s({**d, "toppled": True}) == 0.0 and math.isnan(wall_left_s({**d, "shaken_s": 0.0}))
     (folder / "b.ckpt").unlink()
     monkeypatch.setattr(dem, "ENGINE_HASH", "another-engine")
     assert not ck.describe(folder / "a.ckpt")["engine_ok"]
