@@ -85,6 +85,12 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     )
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
+    r.add_argument("--bed-store", type=Path, default=None,
+                   help="folder of the deposited beds evaluations start from, kept with the results so "
+                        "that a run continued on another machine starts from the same grains "
+                        "(default <out>/beds)")
+    r.add_argument("--no-bed-store", action="store_true",
+                   help="start from this machine's cache alone (its own deposits)")
     r.add_argument("--list", action="store_true", help="list the ladder's runs and designs, then exit")
     pe = sub.add_parser("peer", help="the same evaluation in dem and LAMMPS on shared beds (needs [bench])")
     pe.add_argument(
@@ -161,6 +167,7 @@ def run(args: argparse.Namespace) -> int:
         progress=not args.no_progress,
         run_table=table,
         designs=designs,
+        bed_store=None if args.no_bed_store else (args.bed_store or args.out / "beds"),
     )
     print(
         f"ladder: {counts['planned']} evaluations planned, {counts['skipped']} already done, "

@@ -17,7 +17,10 @@ Safety:
   every writer produces identical bytes;
 - a file whose bytes do not match its sidecar, a missing sidecar, an unreadable file or
   one made with other parameters (:class:`dem.SnapshotMismatch`) is never used: it is
-  rebuilt and overwritten.
+  rebuilt and overwritten;
+- a re-settled bed (:func:`bed_base`) records in ``<file>.base`` the SHA-256 of the base bed
+  it was re-settled from; when the base bed in the cache is no longer that one (replaced from a
+  bed store, :mod:`shake_env.bed_store`, or rebuilt), the re-settled bed is rebuilt from it.
 
 Cache folder: the ``cache_dir`` argument, else ``$SHAKE_ENV_CACHE``, else
 ``~/.cache/shake_env/beds``.
@@ -138,7 +141,11 @@ def bed_digest(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | Non
     machines can get different digests for the same seed and preset: deposition is chaotic,
     and round-off differences between CPUs or libm builds grow into other beds.
     """
-    sim = load_bed(root_preset(preset), seed, cache_dir)
+    return grains_digest(load_bed(root_preset(preset), seed, cache_dir))
+
+
+def grains_digest(sim: dem.Simulation) -> str:
+    """``"sha256:<16 hex>"`` of a bed's grains: its radii and positions (float64 bytes, grain order)."""
     n = sim.n_grains
     h = hashlib.sha256()
     h.update(np.ascontiguousarray(sim.radius[:n], dtype=np.float64).tobytes())
@@ -180,8 +187,28 @@ def _sidecar(path: Path) -> Path:
     return path.with_suffix(path.suffix + ".sha256")
 
 
-def _try_load(path: Path, preset: dem.Preset, quiet: bool = False) -> dem.Simulation | None:
-    """Load a verified cached bed, or None (with a warning when a file was bad, unless quiet)."""
+def _base_record(path: Path) -> Path:
+    return path.with_suffix(path.suffix + ".base")
+
+
+def file_hash(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> str:
+    """SHA-256 (64 hex) of the cached snapshot file of ``(preset, seed)``, built if needed.
+
+    This is the file's identity (its bytes); :func:`bed_digest` is the grains' (the root bed's
+    radii and positions), the one results rows carry.
+    """
+    if not is_cached(preset, seed, cache_dir):
+        load_bed(preset, seed, cache_dir)
+    return _sidecar(bed_path(preset, seed, cache_dir)).read_text().strip()
+
+
+def _try_load(path: Path, preset: dem.Preset, quiet: bool = False,
+              base_hash: str | None = None) -> dem.Simulation | None:
+    """Load a verified cached bed, or None (with a warning when a file was bad, unless quiet).
+
+    ``base_hash``: for a re-settled bed, the file hash of the base bed in the cache now; the
+    bed is used only if it was re-settled from that file.
+    """
     side = _sidecar(path)
     if not path.exists():
         return None
@@ -189,6 +216,10 @@ def _try_load(path: Path, preset: dem.Preset, quiet: bool = False) -> dem.Simula
         want = side.read_text().strip()
         if _digest(path) != want:
             raise ValueError("content hash does not match its .sha256 sidecar")
+        if base_hash is not None:
+            rec = _base_record(path)
+            if not rec.exists() or rec.read_text().strip() != base_hash:
+                raise ValueError("re-settled from another base bed than the one cached now")
         sim = dem.load_snapshot(path, preset.contact, preset.bed, preset.solver)
         if sim.n_grains != preset.bed.n_grains or sim.bodies:
             raise ValueError("snapshot is not a bare bed of this preset")
@@ -228,9 +259,15 @@ def _write_atomic_text(path: Path, text: str) -> None:
         raise
 
 
-def store_bed(sim: dem.Simulation, path: Path) -> None:
-    """Write a bed snapshot and its hash sidecar atomically."""
+def store_bed(sim: dem.Simulation, path: Path, base_hash: str | None = None) -> None:
+    """Write a bed snapshot and its hash sidecar atomically (the sidecar last).
+
+    ``base_hash``: the file hash of the base bed a re-settled bed came from, kept in
+    ``<path>.base`` (written before the sidecar, so a half-written bed never verifies).
+    """
     dem.save_snapshot(sim, path)  # temp file + rename inside dem
+    if base_hash is not None:
+        _write_atomic_text(_base_record(path), base_hash + "\n")
     _write_atomic_text(_sidecar(path), _digest(path) + "\n")
 
 
@@ -241,15 +278,19 @@ def load_bed(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None 
     Each call returns an independent simulation (loaded from disk), so callers may modify it.
     """
     path = bed_path(preset, seed, cache_dir)
-    sim = _try_load(path, preset, quiet=True)  # fast path, no lock; a writer may be mid-way
+    base = bed_base(preset)
+    base_hash = None if base is None else file_hash(base, seed, cache_dir)  # builds the base if needed
+    # fast path, no lock; a writer may be mid-way
+    sim = _try_load(path, preset, quiet=True, base_hash=base_hash)
     if sim is not None:
         return sim
     with _locked(path):
-        sim = _try_load(path, preset) if path.exists() else None  # another process may have built it
+        # another process may have built it
+        sim = _try_load(path, preset, base_hash=base_hash) if path.exists() else None
         if sim is not None:
             return sim
         built = _build_bed(preset, seed, cache_dir, progress)
-        store_bed(built, path)
+        store_bed(built, path, base_hash)
     # return what was written, so the first and every later call start from identical bytes
     return dem.load_snapshot(path, preset.contact, preset.bed, preset.solver)
 
@@ -265,7 +306,14 @@ def prepare_beds(preset: dem.Preset, seeds, cache_dir: str | os.PathLike | None 
 
 
 def is_cached(preset: dem.Preset, seed: int, cache_dir: str | os.PathLike | None = None) -> bool:
-    """Whether a verified bed of ``(preset, seed)`` is in the cache."""
+    """Whether a verified bed of ``(preset, seed)`` is in the cache (re-settled from the base cached now)."""
     path = bed_path(preset, seed, cache_dir)
     side = _sidecar(path)
-    return path.exists() and side.exists() and _digest(path) == side.read_text().strip()
+    if not (path.exists() and side.exists() and _digest(path) == side.read_text().strip()):
+        return False
+    base = bed_base(preset)
+    if base is None:
+        return True
+    rec = _base_record(path)
+    return (is_cached(base, seed, cache_dir) and rec.exists()
+            and rec.read_text().strip() == _sidecar(bed_path(base, seed, cache_dir)).read_text().strip())

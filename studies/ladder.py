@@ -421,8 +421,11 @@ def tasks(
     series_dir=None,
     stop_tilt_deg: float = STOP_TILT_DEG,
     run_table: dict[str, Run] | None = None,
+    bed_store=None,
 ) -> list[dict[str, Any]]:
     """The evaluations of the ladder in queue order: Gamma, run, bed seed, design.
+
+    ``bed_store``: a folder of deposited beds the evaluations start from (:mod:`shake_env.bed_store`).
 
     Gamma comes first so that an interrupted ladder has every run at the first Gamma, and a
     bed's designs are together so that each finished bed adds a complete paired sample.
@@ -448,11 +451,16 @@ def tasks(
                 "read_at": list(r.read_at),
                 "density_ratio": r.density_ratio,
                 "cache_dir": cache_dir,
+                "bed_store": None if bed_store is None else str(bed_store),
                 "series_dir": series_dir,
                 "stop_tilt_deg": stop_tilt_deg,
             }
         )
     return out
+
+
+_TASK_ONLY = ("cache_dir", "bed_store", "series_dir")
+"""Task keys that say where things are on this machine, not what ran: not in the results row."""
 
 
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
@@ -463,6 +471,8 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     (``shake_env.DemError``) gives ``status = "failed"`` with the reason. With a ``series_dir``, the
     evaluation checkpoints to ``<series_dir>/../checkpoints/`` every 2 minutes, and a stopped one
     resumes from there (one left by another engine or run definition is dropped, with a warning).
+    With a ``bed_store``, an evaluation that starts (not one that resumes) takes its deposited bed
+    from the store, or puts this machine's there (:func:`shake_env.bed_store.use_stored`).
     """
     import warnings
 
@@ -470,6 +480,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     from agents.worker import failure_label
     from dem import ENGINE_HASH
     from shake_env.bed_cache import bed_digest
+    from shake_env.bed_store import use_stored
     from shake_env.checkpoint import CheckpointMismatch
     from shake_env.scenarios import Scenario
     from shake_env.series import write_series
@@ -482,7 +493,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     sc = Scenario(
         name=f"study-gamma-{g:g}", gamma=g, duration=task["duration"], density_ratio=task["density_ratio"]
     )
-    row: dict[str, Any] = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir")}
+    row: dict[str, Any] = {k: v for k, v in task.items() if k not in _TASK_ONLY}
     row["preset"] = preset.name
     row["frequency"], row["ramp_periods"] = sc.frequency, sc.ramp(preset)  # read by the report
     row["design"] = design.describe()
@@ -492,7 +503,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     kw = dict(seed=task["seed"], preset=preset, cache_dir=task["cache_dir"], topple_deg=task["stop_tilt_deg"],
               checkpoint=ckpt, checkpoint_every=120.0)
     # which grains the run started from: rows of the same bed family pair only on equal digests
-    digest = started_digest(ckpt, lambda: bed_digest(preset, task["seed"], task["cache_dir"]))
+    store = task.get("bed_store")
+    digest = started_digest(ckpt, lambda: use_stored(preset, task["seed"], store, task["cache_dir"]) if store
+                            else bed_digest(preset, task["seed"], task["cache_dir"]))
     try:
         try:
             res = shake_env.evaluate(design, sc, **kw)
@@ -752,10 +765,13 @@ def run_ladder(
     stop_tilt_deg: float = STOP_TILT_DEG,
     run_table: dict[str, Run] | None = None,
     desc: str = "fidelity ladder",
+    bed_store: str | Path | None = None,
 ) -> dict[str, int]:
     """Run (or resume) the ladder's evaluations into ``out``; returns counts.
 
-    ``desc`` labels the progress bar (the screen runs through here too).
+    ``desc`` labels the progress bar (the screen runs through here too). ``bed_store``: a folder
+    that keeps the deposited beds evaluations start from, so that a run continued on another
+    machine starts from the same grains (:mod:`shake_env.bed_store`; the CLI's is ``<out>/beds``).
 
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
     once, so an interrupt loses only the evaluations in flight. An evaluation that starts from
@@ -766,7 +782,7 @@ def run_ladder(
     from agents.store import ResultsStore
 
     def lost_task_row(task: dict[str, Any], exc: WorkerLost) -> dict[str, Any]:  # run_task's row, failed
-        row = {k: v for k, v in task.items() if k not in ("cache_dir", "series_dir", "design", "preset")}
+        row = {k: v for k, v in task.items() if k not in (*_TASK_ONLY, "design", "preset")}
         return {**row, "preset": task["preset"].name, "design": task["design"].describe(), **exc.row_fields()}
 
     out = Path(out)
@@ -774,7 +790,8 @@ def run_ladder(
     table = runs() if run_table is None else run_table
     store = ResultsStore(out / "results.csv")
     _write_manifest(out / "ladder.json", [table[r] for r in run_names], gammas, seeds, designs, stop_tilt_deg)
-    every = tasks(run_names, gammas, seeds, designs, cache_dir, str(out / "series"), stop_tilt_deg, table)
+    every = tasks(run_names, gammas, seeds, designs, cache_dir, str(out / "series"), stop_tilt_deg, table,
+                  bed_store)
     todo = [t for t in every if store.get(t["eval_id"]) is None]
     n_total = len(every)
     counts = {"planned": n_total, "skipped": n_total - len(todo), "ok": 0, "failed": 0}

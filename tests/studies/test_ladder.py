@@ -552,3 +552,30 @@ def test_the_ladder_warns_when_an_evaluation_starts_from_other_grains_than_its_p
     clash = r"short/G1/no-ring/s0 started from bed sha256:.*short \(sha256:elsewhere\)"
     with pytest.warns(RuntimeWarning, match=clash):
         assert ladder.run_ladder(["short"], **kw)["ok"] == 1
+
+
+def test_a_bed_store_starts_a_run_continued_on_another_machine_from_the_same_grains(bed_cache, tmp_path):
+    import shutil
+
+    from shake_env.bed_cache import bed_path, load_bed
+
+    table = {"short": ladder.Run("short", "time", TINY, 0.05)}
+    out = tmp_path / "lad"
+    kw = dict(gammas=(1.0,), seeds=[0], out=out, workers=0, progress=False, run_table=table,
+              bed_store=out / "beds")
+    first = ladder.run_ladder(["short"], cache_dir=bed_cache, designs={"no-ring": Design.no_ring()}, **kw)
+    assert first["ok"] == 1
+    here = bed_digest(TINY, 0, bed_cache)
+    # another machine, whose cache holds other grains for seed 0 (seed 1's bed, under seed 0's name)
+    other = tmp_path / "other-machine"
+    load_bed(TINY, 1, bed_cache)
+    src, dst = bed_path(TINY, 1, bed_cache), bed_path(TINY, 0, other)
+    dst.parent.mkdir(parents=True)
+    shutil.copy(src, dst)
+    shutil.copy(src.with_suffix(".npz.sha256"), dst.with_suffix(".npz.sha256"))
+    assert bed_digest(TINY, 0, other) != here
+    with pytest.warns(RuntimeWarning, match="replaced by the bed store's"):
+        assert ladder.run_ladder(["short"], cache_dir=other, designs={"ring": Design.ring()}, **kw)["ok"] == 1
+    rows = ResultsStore(out / "results.csv").rows
+    assert [r["bed_digest"] for r in rows] == [here, here]  # both designs started from the same grains
+    assert "bed_store" not in rows[0]  # where things are on a machine is not what ran

@@ -1,0 +1,72 @@
+"""The bed store: deposited beds kept with the results, so that two machines start from the same grains.
+
+Another machine is a second cache folder; "other grains" are another seed's bed put under the
+first seed's name (what another CPU's deposit of the same seed looks like to the cache).
+"""
+
+from __future__ import annotations
+
+import shutil
+import warnings
+
+import numpy as np
+import pytest
+
+import dem
+from shake_env import bed_cache, bed_store
+
+TINY = dem.get_preset("tiny")
+KEPT = TINY.replace(name="tiny-kept", extra={bed_cache.BED_FROM: TINY})  # re-settles TINY's beds
+
+
+def _other_grains(tiny_cache, cache) -> None:
+    """Put tiny seed 1's bed into ``cache`` under seed 0's name: another machine's deposit of seed 0."""
+    src, dst = bed_cache.bed_path(TINY, 1, tiny_cache), bed_cache.bed_path(TINY, 0, cache)
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    shutil.copy(src, dst)
+    shutil.copy(src.with_suffix(".npz.sha256"), dst.with_suffix(".npz.sha256"))
+
+
+def test_first_use_keeps_this_machines_bed_and_another_machine_starts_from_it(tiny_cache, tmp_path):
+    store, other = tmp_path / "beds", tmp_path / "other-machine"
+    here = bed_cache.bed_digest(TINY, 0, tiny_cache)
+    assert bed_store.use_stored(TINY, 0, store, tiny_cache) == here
+    kept = bed_store.stored_path(TINY, 0, store)
+    assert kept.read_bytes() == bed_cache.bed_path(TINY, 0, tiny_cache).read_bytes()
+    _other_grains(tiny_cache, other)
+    assert bed_cache.bed_digest(TINY, 0, other) != here  # that machine deposited other grains
+    with pytest.warns(RuntimeWarning, match=r"replaced by the bed store's .*other grains"):
+        got = bed_store.use_stored(TINY, 0, store, other)
+    assert got == here == bed_cache.bed_digest(TINY, 0, other)
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # the cache now holds the store's file: nothing to say
+        assert bed_store.use_stored(TINY, 0, store, other) == here
+
+
+def test_a_resettled_bed_follows_its_replaced_base(tiny_cache, tmp_path):
+    store, other = tmp_path / "beds", tmp_path / "other-machine"
+    bed_store.use_stored(TINY, 0, store, tiny_cache)
+    _other_grains(tiny_cache, other)
+    stale = bed_cache.load_bed(KEPT, 0, other)  # re-settled from the other grains
+    assert bed_cache.is_cached(KEPT, 0, other)
+    with pytest.warns(RuntimeWarning, match="replaced"):
+        bed_store.use_stored(KEPT, 0, store, other)  # a re-settled preset stores its root's bed
+    assert not bed_cache.is_cached(KEPT, 0, other)
+    with pytest.warns(RuntimeWarning, match="another base bed"):
+        fresh = bed_cache.load_bed(KEPT, 0, other)
+    ref = bed_cache.load_bed(KEPT, 0, tiny_cache)  # re-settled from the store's grains on "this machine"
+    assert not np.array_equal(fresh.pos, stale.pos)
+    np.testing.assert_array_equal(fresh.pos, ref.pos)
+    np.testing.assert_array_equal(fresh.vel, ref.vel)
+    assert bed_store.stored_path(KEPT, 0, store) == bed_store.stored_path(TINY, 0, store)
+
+
+def test_a_damaged_store_file_is_refused(tiny_cache, tmp_path):
+    store = tmp_path / "beds"
+    bed_store.use_stored(TINY, 0, store, tiny_cache)
+    kept = bed_store.stored_path(TINY, 0, store)
+    data = bytearray(kept.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    kept.write_bytes(bytes(data))
+    with pytest.raises(ValueError, match=r"bed store file .* is damaged"):
+        bed_store.use_stored(TINY, 0, store, tiny_cache)
