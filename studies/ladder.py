@@ -459,6 +459,22 @@ def tasks(
     return out
 
 
+def machine() -> str:
+    """The CPU, OS and numerical libraries this process runs on, for a results row.
+
+    e.g. ``"Intel(R) Xeon(R) Processor @ 2.00GHz, 2 logical CPUs, Linux 6.1; numpy 2.4.6,
+    numba 0.68.1, llvmlite 0.50.0"``: deposits differ between machines (docs/physics.md,
+    Determinism), and this says which machine a row's grains came from.
+    """
+    import llvmlite
+    import numba
+
+    from dem.bench.report import machine_description
+
+    return (f"{machine_description()}; numpy {np.__version__}, numba {numba.__version__}, "
+            f"llvmlite {llvmlite.__version__}")
+
+
 _TASK_ONLY = ("cache_dir", "bed_store", "series_dir")
 """Task keys that say where things are on this machine, not what ran: not in the results row."""
 
@@ -524,6 +540,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     if ckpt is not None:
         _digest_file(ckpt).unlink(missing_ok=True)
     row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
+    row["machine"] = machine()  # where it ran: says why two rows of one seed started from other grains
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
 

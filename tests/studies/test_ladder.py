@@ -579,3 +579,4 @@ def test_a_bed_store_starts_a_run_continued_on_another_machine_from_the_same_gra
     rows = ResultsStore(out / "results.csv").rows
     assert [r["bed_digest"] for r in rows] == [here, here]  # both designs started from the same grains
     assert "bed_store" not in rows[0]  # where things are on a machine is not what ran
+    assert all("numpy" in r["machine"] and "numba" in r["machine"] for r in rows)  # where it ran is
