@@ -36,17 +36,24 @@ def checkpoint_files(path: Path) -> list[Path]:
 
 
 def wall_left_s(d: dict) -> float:
-    """Wall time still to run at the evaluation's pace so far, s: ``wall * (T - t) / t``.
+    """Wall time still to run at the pace of the machine that wrote the checkpoint, s.
 
-    ``d`` is :func:`shake_env.checkpoint.describe`'s; ``t`` is the shaking time reached and
-    ``T`` the planned one. The wall so far includes the building's placement before the
-    shaking, so early on this overstates what is left. NaN before any shaking, 0 once toppled.
+    ``d`` is :func:`shake_env.checkpoint.describe`'s; ``t`` is the shaking time reached, ``T``
+    the planned one, and ``(w0, t0)`` the wall and shaking time at which the writing process
+    began shaking (``since_wall_s``, ``since_shaken_s``): ``(wall - w0) (T - t) / (t - t0)``, the
+    pace since the evaluation started or last resumed, so a run resumed on a slower machine is
+    timed at that machine's pace. For files without ``since`` (or no shaking since), the pace
+    over the whole evaluation, ``wall (T - t) / t``, its wall including the building's
+    placement. NaN before any shaking, 0 once toppled.
     """
     if d["toppled"]:
         return 0.0
     t, total = d["shaken_s"], d["duration_s"]
     if not (t > 0 and total > 0):
         return math.nan
+    w0, t0 = d.get("since_wall_s", math.nan), d.get("since_shaken_s", math.nan)
+    if math.isfinite(w0) and math.isfinite(t0) and t > t0:
+        return (d["wall_s"] - w0) * max(total - t, 0.0) / (t - t0)
     return d["wall_s"] * max(total - t, 0.0) / t
 
 

@@ -13,7 +13,9 @@ The file is a NumPy ``.npz`` (an uncompressed zip) with the members
   "rotation_keys": [...]}``: ``inputs`` as :func:`inputs` makes them, ``state`` the bookkeeping
   (``shake_step``, ``samples``, ``release_time``, ``release_sink``, ``z_placed``, ``mass``,
   ``rho_eff``, ``toppled_at``, ``wall_time_s``; floats as JSON writes them, which read back
-  exactly);
+  exactly); and, optionally, ``since``: ``{"wall_s", "shaken_s"}``, the wall time and the shaking
+  time at which the process that wrote the file began shaking (it started or resumed there), for
+  the pace of the machine it runs on;
 - ``series_t``, ``series_h``, ``series_theta``: the h/theta samples so far (s, m, rad);
 - ``rotation_<key>`` for each of ``rotation_keys``: the rotation series so far;
 - ``snapshot``: the bytes of the engine's snapshot file (uint8).
@@ -166,8 +168,12 @@ def check_inputs(path: str | os.PathLike, saved: dict[str, Any], wanted: dict[st
 
 
 def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], state: dict[str, Any],
-          series: dict[str, list[float]], rotation: dict[str, list[float]]) -> Path:
-    """Write a checkpoint atomically (temporary file, fsync, :func:`os.replace`). Returns the path."""
+          series: dict[str, list[float]], rotation: dict[str, list[float]],
+          since: dict[str, float] | None = None) -> Path:
+    """Write a checkpoint atomically (temporary file, fsync, :func:`os.replace`). Returns the path.
+
+    ``since``: where the writing process began shaking (``wall_s``, ``shaken_s``), kept as ``meta["since"]``.
+    """
     path = Path(path)
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, snap = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".snap.npz")
@@ -180,6 +186,8 @@ def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], 
             os.unlink(snap)
     meta = {"kind": KIND, "format": FORMAT_VERSION, "inputs": inputs,
             "state": {k: state[k] for k in STATE_KEYS}, "rotation_keys": list(rotation)}
+    if since is not None:
+        meta["since"] = {k: float(since[k]) for k in ("wall_s", "shaken_s")}
     arrays = {f"series_{k}": np.asarray(series[k], dtype=np.float64) for k in SERIES}
     arrays.update({f"rotation_{k}": np.asarray(v, dtype=np.float64) for k, v in rotation.items()})
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -271,7 +279,9 @@ def describe(path: str | os.PathLike) -> dict[str, Any]:
     Returns:
         ``path``, ``preset``, ``seed``, ``scenario`` (name), ``duration_s`` (planned shaking),
         ``shaken_s`` (shaking time sampled so far), ``toppled``, ``wall_s`` (the evaluation's
-        wall time so far), ``written`` (the file's modification time, Unix s), ``engine_ok``
+        wall time so far), ``since_wall_s``, ``since_shaken_s`` (the wall and shaking time at which
+        the process that wrote it began shaking, NaN for files without them), ``written`` (the
+        file's modification time, Unix s), ``engine_ok``
         (whether it was written by this engine, :data:`dem.ENGINE_HASH`: another engine's is
         refused on resume) and ``error`` (None, or why the file cannot be read: such a file is
         started over on resume).
@@ -279,7 +289,8 @@ def describe(path: str | os.PathLike) -> dict[str, Any]:
     path = Path(path)
     out: dict[str, Any] = {"path": str(path), "preset": None, "seed": None, "scenario": None,
                            "duration_s": math.nan, "shaken_s": math.nan, "toppled": False,
-                           "wall_s": math.nan, "written": path.stat().st_mtime, "engine_ok": False,
+                           "wall_s": math.nan, "since_wall_s": math.nan, "since_shaken_s": math.nan,
+                           "written": path.stat().st_mtime, "engine_ok": False,
                            "error": None}
     try:
         meta, arrays = _read_raw(path)
@@ -292,6 +303,10 @@ def describe(path: str | os.PathLike) -> dict[str, Any]:
                duration_s=float(inp["scenario"].get("duration") or math.nan),
                shaken_s=float(t[-1]) if len(t) else 0.0, toppled=bool(state["toppled_at"]),
                wall_s=float(state["wall_time_s"]), engine_ok=inp.get("ENGINE_HASH") == dem.ENGINE_HASH)
+    since = meta.get("since")
+    if isinstance(since, dict):
+        out.update(since_wall_s=float(since.get("wall_s", math.nan)),
+                   since_shaken_s=float(since.get("shaken_s", math.nan)))
     return out
 
 
@@ -333,6 +348,9 @@ class Writer:
         self.path, self.every, self.inputs = Path(path), every_seconds(every), inputs
         self.state, self.series, self.rotation, self.wall0 = state, series, rotation, wall0
         self.last = time.monotonic()
+        # where this process begins shaking (started or resumed): its pace is read from here on
+        self.since = {"wall_s": time.perf_counter() - wall0,
+                      "shaken_s": float(series["t"][-1]) if series["t"] else 0.0}
         self.pending: int | None = None  # the signal caught and not yet answered
         self.n_written = 0
 
@@ -352,7 +370,7 @@ class Writer:
         """Write the checkpoint now."""
         state = dict(self.state, samples=len(self.series["t"]) - 1,
                      wall_time_s=time.perf_counter() - self.wall0)
-        write(self.path, sim, self.inputs, state, self.series, self.rotation)
+        write(self.path, sim, self.inputs, state, self.series, self.rotation, self.since)
         self.last = time.monotonic()
         self.n_written += 1
 

@@ -228,8 +228,17 @@ def test_the_checkpoints_listing_says_how_far_each_evaluation_got(beds, tmp_path
     assert f"shaken {d['shaken_s']:.2f} of 0.2 s" in out
     from shake_cli.checkpoints import wall_left_s
 
-    left = wall_left_s(d)  # the pace so far: wall per second shaken, times the seconds to go
-    assert left == pytest.approx(d["wall_s"] * (0.2 - d["shaken_s"]) / d["shaken_s"]) and left > 0
+    # written by a process that began shaking at the start: since = (its wall then, 0 s shaken)
+    assert d["since_shaken_s"] == 0.0 and 0 <= d["since_wall_s"] < d["wall_s"]
+    left = wall_left_s(d)  # this machine's pace: wall per second shaken since then x seconds to go
+    pace = (d["wall_s"] - d["since_wall_s"]) / d["shaken_s"]
+    assert left == pytest.approx(pace * (0.2 - d["shaken_s"])) and left > 0
+    # resumed on a machine 3x slower: the pace since the resume counts, not the faster start's
+    resumed = {**d, "since_wall_s": d["wall_s"] - 3 * pace * d["shaken_s"] / 2,
+               "since_shaken_s": d["shaken_s"] / 2}
+    assert wall_left_s(resumed) == pytest.approx(3 * left)
+    old = {**d, "since_wall_s": math.nan, "since_shaken_s": math.nan}  # a file from before ``since``
+    assert wall_left_s(old) == pytest.approx(d["wall_s"] * (0.2 - d["shaken_s"]) / d["shaken_s"])
     assert "left at that pace" in out
     assert wall_left_s({**d, "toppled": True}) == 0.0 and math.isnan(wall_left_s({**d, "shaken_s": 0.0}))
     (folder / "b.ckpt").unlink()
