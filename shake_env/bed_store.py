@@ -53,7 +53,11 @@ def _verified(path: Path) -> bool:
 
 
 def _grains(path: Path, preset: dem.Preset) -> str:
-    return bed_cache.grains_digest(dem.load_snapshot(path, preset.contact, preset.bed, preset.solver))
+    """The grains digest of a snapshot file, or what kept it from being read."""
+    try:
+        return bed_cache.grains_digest(dem.load_snapshot(path, preset.contact, preset.bed, preset.solver))
+    except (OSError, ValueError, KeyError, dem.SnapshotMismatch) as exc:
+        return f"unreadable: {type(exc).__name__}"
 
 
 def use_stored(preset: dem.Preset, seed: int, store: str | os.PathLike,
