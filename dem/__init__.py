@@ -11,12 +11,13 @@ Public API (everything else is internal):
 - bodies: :class:`RigidBody`, :func:`rectangle_body`, :func:`lattice_rectangle`;
 - preparation: :func:`deposit`, :func:`settle`, :func:`prepare_bed`, :func:`place_body`,
   :func:`release_and_settle`, :func:`resettle`, :func:`glue_floor_layer` (a rough floor);
-- observables: module :mod:`dem.observe`; snapshots: :func:`save_snapshot`,
+- observables: module :mod:`dem.observe`; math that gives the same bits on every CPU:
+  module :mod:`dem.libm`; snapshots: :func:`save_snapshot`,
   :func:`load_snapshot`;
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
 """
 
-from . import observe
+from . import libm, observe
 from .body import RigidBody, lattice_rectangle, rectangle_body
 from .errors import DemError, SettlingTimeout, SimulationUnstable, SnapshotMismatch
 from .motion import DisplacementSeries, Sinusoid, Static, WallMotion
@@ -84,7 +85,7 @@ def _engine_hash() -> str:
     h = hashlib.sha256()
     here = Path(__file__).parent
     for name in ("_jit.py", "kernels.py", "simulation.py", "prepare.py", "params.py", "motion.py",
-                 "body.py"):
+                 "body.py", "libm.py"):
         h.update(code_only((here / name).read_text()).encode())
     return h.hexdigest()[:16]
 
@@ -121,7 +122,7 @@ __all__ = [
     "DemError", "DisplacementSeries",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
-    "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle",
+    "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",
     "load_snapshot",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
     "reduced_mass", "rectangle_body", "release_and_settle", "resettle", "rescale_damping", "restitution",

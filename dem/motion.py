@@ -2,8 +2,8 @@
 
 A motion maps time since the start of shaking (s) to the wall displacement x_w (m) and
 velocity v_w (m/s), vectorised over numpy arrays. The run driver evaluates it once per
-chunk of steps in numpy and hands the arrays to the kernel, so kernels never know which
-motion they run.
+chunk of steps and hands the arrays to the kernel, so kernels never know which motion they
+run. Sines and cosines come from :mod:`dem.libm` (the same bits on every CPU).
 """
 
 from __future__ import annotations
@@ -13,6 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import libm
 from .params import ShakeParams, _check
 
 
@@ -91,22 +92,22 @@ class Sinusoid(WallMotion):
         if self.ramp_time <= 0.0:
             return np.ones_like(t), np.zeros_like(t)
         u = np.clip(t / self.ramp_time, 0.0, 1.0)
-        s = 0.5 * (1.0 - np.cos(math.pi * u))
-        ds = np.where(t < self.ramp_time, 0.5 * math.pi / self.ramp_time * np.sin(math.pi * u), 0.0)
+        s = 0.5 * (1.0 - libm.cos(math.pi * u))
+        ds = np.where(t < self.ramp_time, 0.5 * math.pi / self.ramp_time * libm.sin(math.pi * u), 0.0)
         return s, ds
 
     def displacement(self, t):
         """x_w(t), m."""
         t = np.asarray(t, dtype=float)
         s, _ = self._ramp(t)
-        return self.amplitude * s * np.sin(2.0 * math.pi * self.frequency * t)
+        return self.amplitude * s * libm.sin(2.0 * math.pi * self.frequency * t)
 
     def velocity(self, t):
         """v_w(t) = A (s' sin(wt) + s w cos(wt)), m/s."""
         t = np.asarray(t, dtype=float)
         s, ds = self._ramp(t)
         w = 2.0 * math.pi * self.frequency
-        return self.amplitude * (ds * np.sin(w * t) + s * w * np.cos(w * t))
+        return self.amplitude * (ds * libm.sin(w * t) + s * w * libm.cos(w * t))
 
     def to_dict(self) -> dict:
         """JSON-able description."""

@@ -19,6 +19,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from . import libm
 from .simulation import Simulation
 
 WALL_LEFT, WALL_RIGHT, WALL_FLOOR = -1, -2, -3
@@ -202,7 +203,7 @@ def grain_stress(sim: Simulation, c: Contacts | None = None) -> np.ndarray:
     sel = (c.j >= 0) & (c.j < ng)
     bj = sim.radius[c.j[sel]][:, None] * c.normal[sel]
     _accumulate(out, c.j[sel], bj, -f[sel], ng)
-    vol = 4.0 / 3.0 * math.pi * sim.radius[:ng] ** 3
+    vol = 4.0 / 3.0 * math.pi * libm.cube(sim.radius[:ng])
     return out / vol[:, None, None]
 
 
@@ -262,7 +263,7 @@ def pressure_field(sim: Simulation, nx: int = 30, nz: int = 10,
     x0, x1, z0, z1 = _default_extent(sim) if extent is None else extent
     s = grain_stress(sim)
     ng = sim.n_grains
-    vol = 4.0 / 3.0 * math.pi * sim.radius[:ng] ** 3
+    vol = 4.0 / 3.0 * math.pi * libm.cube(sim.radius[:ng])
     p_v = -0.5 * (s[:, 0, 0] + s[:, 1, 1]) * vol
     ix, iz, ok = _grid_index(sim, nx, nz, x0, x1, z0, z1)
     acc = np.bincount(iz[ok] * nx + ix[ok], weights=p_v[ok], minlength=nx * nz).reshape(nz, nx)
@@ -278,7 +279,7 @@ def stress_field(sim: Simulation, nx: int = 30, nz: int = 10,
     x0, x1, z0, z1 = _default_extent(sim) if extent is None else extent
     s = grain_stress(sim, c)
     ng = sim.n_grains
-    vol = 4.0 / 3.0 * math.pi * sim.radius[:ng] ** 3
+    vol = 4.0 / 3.0 * math.pi * libm.cube(sim.radius[:ng])
     ix, iz, ok = _grid_index(sim, nx, nz, x0, x1, z0, z1)
     cell = iz[ok] * nx + ix[ok]
     out = np.zeros((nz * nx, 2, 2))

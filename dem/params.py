@@ -21,6 +21,8 @@ import json
 import math
 from dataclasses import dataclass, field
 
+from . import libm
+
 G_EARTH = 9.81
 """Standard gravity used throughout, m/s^2 (docs/physics.md section 2)."""
 
@@ -46,7 +48,7 @@ def _check(name: str, value: float, lo: float | None = None, hi: float | None = 
 
 def sphere_mass(radius: float, density: float) -> float:
     """Mass of a sphere, ``m = 4/3 pi r^3 rho`` (kg)."""
-    return 4.0 / 3.0 * math.pi * radius**3 * density
+    return 4.0 / 3.0 * math.pi * libm.cube(radius) * density
 
 
 def reduced_mass(m_i: float, m_j: float) -> float:

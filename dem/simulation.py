@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import kernels
+from . import kernels, libm
 from .body import RigidBody
 from .errors import SimulationUnstable
 from .motion import Static, WallMotion
@@ -88,7 +88,7 @@ class Simulation:
         self.force = np.zeros((n, 2))
         self.torque = np.zeros(n)
         self.radius = rad
-        self.mass = 4.0 / 3.0 * math.pi * rad**3 * bed.density
+        self.mass = 4.0 / 3.0 * math.pi * libm.cube(rad) * bed.density  # libm: the same bits on every CPU
         self.inertia = 0.4 * self.mass * rad**2  # solid sphere, docs/physics.md section 2
         self.inv_mass = 1.0 / self.mass
         self.inv_inertia = 1.0 / self.inertia

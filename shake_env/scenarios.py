@@ -38,6 +38,7 @@ from pathlib import Path
 import numpy as np
 
 import dem
+from dem import libm
 
 KINDS = ("sinusoid", "kanai-tajimi", "accelerogram")
 G = dem.G_EARTH
@@ -251,7 +252,7 @@ def kanai_tajimi(duration: float, f_g: float, zeta_g: float, dt: float, rng: np.
     h = (wg**2 + 2j * zeta_g * wg * w) / (wg**2 - w**2 + 2j * zeta_g * wg * w)
     a = np.fft.irfft(np.fft.rfft(noise) * h, n)
     t1, t2 = 0.15 * duration, 0.6 * duration
-    decay = np.exp(-3.0 * (t - t2) / max(duration - t2, dt))
+    decay = libm.exp(-3.0 * (t - t2) / max(duration - t2, dt))
     env = np.where(t < t1, (t / t1) ** 2, np.where(t < t2, 1.0, decay))
     return t, a * env
 
@@ -283,8 +284,8 @@ def displacement_from_acceleration(t: np.ndarray, a: np.ndarray, pga: float | No
     T = tu[-1]
     tl = max(taper_fraction * T, dt)
     w = np.ones(n)
-    w = np.where(tu < tl, 0.5 * (1 - np.cos(np.pi * tu / tl)), w)
-    w = np.where(tu > T - tl, 0.5 * (1 - np.cos(np.pi * (T - tu) / tl)), w)
+    w = np.where(tu < tl, 0.5 * (1 - libm.cos(np.pi * tu / tl)), w)
+    w = np.where(tu > T - tl, 0.5 * (1 - libm.cos(np.pi * (T - tu) / tl)), w)
     au = au * w
     # baseline w (c0 + c1 t): final velocity and displacement zero (linear in c0, c1)
     v_end, x_end = _integrate_end(tu, au)
