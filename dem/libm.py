@@ -26,36 +26,30 @@ COMPILED: bool = not numba.config.USING_SVML
 """Whether the loops are compiled (False where Numba would vectorise them with SVML)."""
 
 
-@njit
-def _sin(x, out):
-    for i in range(x.size):
-        out[i] = math.sin(x[i])
+SIN, COS, EXP, CUBE = 0, 1, 2, 3
 
 
 @njit
-def _cos(x, out):
+def _map(which, x, out):
+    """out[i] = f(x[i]) for f = sin, cos, exp or pow(., 3) (``which``), one libm call each."""
     for i in range(x.size):
-        out[i] = math.cos(x[i])
+        v = x[i]
+        if which == SIN:
+            out[i] = math.sin(v)
+        elif which == COS:
+            out[i] = math.cos(v)
+        elif which == EXP:
+            out[i] = math.exp(v)
+        else:
+            out[i] = math.pow(v, 3.0)
 
 
-@njit
-def _exp(x, out):
-    for i in range(x.size):
-        out[i] = math.exp(x[i])
-
-
-@njit
-def _cube(x, out):
-    for i in range(x.size):
-        out[i] = math.pow(x[i], 3.0)
-
-
-def _apply(kernel, scalar, x):
+def _apply(which, scalar, x):
     a = np.asarray(x, dtype=np.float64)
     flat = np.ascontiguousarray(a.ravel())
     if COMPILED:
         out = np.empty_like(flat)
-        kernel(flat, out)
+        _map(which, flat, out)
     else:
         out = np.fromiter(map(scalar, flat.tolist()), np.float64, flat.size)
     out = out.reshape(a.shape)
@@ -64,19 +58,19 @@ def _apply(kernel, scalar, x):
 
 def sin(x):
     """``sin`` of each element by the C library (float64 array; a 0-d input gives a scalar)."""
-    return _apply(_sin, math.sin, x)
+    return _apply(SIN, math.sin, x)
 
 
 def cos(x):
     """``cos`` of each element by the C library (float64 array; a 0-d input gives a scalar)."""
-    return _apply(_cos, math.cos, x)
+    return _apply(COS, math.cos, x)
 
 
 def exp(x):
     """``exp`` of each element by the C library (float64 array; a 0-d input gives a scalar)."""
-    return _apply(_exp, math.exp, x)
+    return _apply(EXP, math.exp, x)
 
 
 def cube(x):
     """``x**3`` of each element by the C library's ``pow(x, 3)`` (float64; 0-d gives a scalar)."""
-    return _apply(_cube, lambda v: math.pow(v, 3.0), x)
+    return _apply(CUBE, lambda v: math.pow(v, 3.0), x)
