@@ -13,7 +13,7 @@ Public API (everything else is internal):
   :func:`release_and_settle`, :func:`resettle`, :func:`glue_floor_layer` (a rough floor);
 - observables: module :mod:`dem.observe`; math that gives the same bits on every CPU:
   module :mod:`dem.libm`; snapshots: :func:`save_snapshot`,
-  :func:`load_snapshot`;
+  :func:`load_snapshot`, :func:`default_file_mode` (the mode their atomic writes give files);
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
 """
 
@@ -52,6 +52,7 @@ from .prepare import (
 )
 from .presets import PRESETS, get_preset, make_preset
 from .simulation import Simulation
+from .snapshot import default_file_mode
 from .snapshot import load as load_snapshot
 from .snapshot import read_meta as read_snapshot_meta
 from .snapshot import save as save_snapshot
@@ -119,7 +120,7 @@ code bitwise equivalent to it.
 
 __all__ = [
     "BITWISE_EQUIVALENT", "CODE_HASH", "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams",
-    "DemError", "DisplacementSeries",
+    "DemError", "DisplacementSeries", "default_file_mode",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",

@@ -41,6 +41,7 @@ def _copy_atomic(src: Path, dst: Path) -> None:
         os.close(fd)
         try:
             shutil.copyfile(a, tmp)
+            os.chmod(tmp, dem.default_file_mode())  # mkstemp makes it private
             os.replace(tmp, b)
         except BaseException:
             Path(tmp).unlink(missing_ok=True)

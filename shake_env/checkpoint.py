@@ -196,6 +196,7 @@ def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], 
             np.savez(fh, meta=np.array(json.dumps(meta, default=_json_default)), snapshot=blob, **arrays)
             fh.flush()
             os.fsync(fh.fileno())
+        os.chmod(tmp, dem.default_file_mode())  # mkstemp makes it private
         os.replace(tmp, path)
     except BaseException:
         with contextlib.suppress(FileNotFoundError):

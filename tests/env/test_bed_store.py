@@ -70,3 +70,22 @@ def test_a_damaged_store_file_is_refused(tiny_cache, tmp_path):
     kept.write_bytes(bytes(data))
     with pytest.raises(ValueError, match=r"bed store file .* is damaged"):
         bed_store.use_stored(TINY, 0, store, tiny_cache)
+
+
+def test_written_files_are_as_readable_as_the_umask_allows(tiny_cache, tmp_path):
+    """Atomic writes (temporary file, rename) give the mode ``open()`` would, not mkstemp's 0600."""
+    import os
+    import stat
+
+    old = os.umask(0o022)
+    try:
+        store = tmp_path / "beds"
+        bed_store.use_stored(TINY, 0, store, tiny_cache)
+        snap = dem.save_snapshot(dem.load_snapshot(bed_cache.bed_path(TINY, 0, tiny_cache), TINY.contact,
+                                                   TINY.bed, TINY.solver), tmp_path / "snap.npz")
+        written = [*store.iterdir(), snap]
+        assert dem.default_file_mode() == 0o644
+        for f in written:
+            assert stat.S_IMODE(f.stat().st_mode) == 0o644, f
+    finally:
+        os.umask(old)
