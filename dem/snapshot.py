@@ -73,7 +73,18 @@ def save(sim: Simulation, path: str | os.PathLike) -> Path:
 
 
 def default_file_mode() -> int:
-    """The mode ``open()`` gives a new file here: ``0o666`` less the process's umask."""
+    """The mode ``open()`` gives a new file here: ``0o666`` less the process's umask.
+
+    The umask is read from ``/proc/self/status`` where Linux has it; elsewhere it is read by
+    setting it and setting it back, which another thread creating a file at that moment sees.
+    """
+    try:
+        with open("/proc/self/status") as fh:
+            for line in fh:
+                if line.startswith("Umask:"):
+                    return 0o666 & ~int(line.split()[1], 8)
+    except OSError:
+        pass
     mask = os.umask(0)
     os.umask(mask)
     return 0o666 & ~mask
