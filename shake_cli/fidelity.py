@@ -86,9 +86,9 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     r.add_argument("--scheduler", default=None, help="Dask scheduler address (tcp://host:port)")
     r.add_argument("--cache-dir", default=None, help="settled-bed cache folder")
     r.add_argument("--bed-store", type=Path, default=None,
-                   help="folder of the deposited beds evaluations start from, kept with the results so "
-                        "that a run continued on another machine starts from the same grains "
-                        "(default <out>/beds)")
+                   help="folder of the beds evaluations start from (deposited and re-settled), kept with "
+                        "the results so that a run continued on another machine starts from the same "
+                        "grains without re-settling them (default <out>/beds)")
     r.add_argument("--no-bed-store", action="store_true",
                    help="start from this machine's cache alone (its own deposits)")
     r.add_argument("--list", action="store_true", help="list the ladder's runs and designs, then exit")

@@ -425,7 +425,8 @@ def tasks(
 ) -> list[dict[str, Any]]:
     """The evaluations of the ladder in queue order: Gamma, run, bed seed, design.
 
-    ``bed_store``: a folder of deposited beds the evaluations start from (:mod:`shake_env.bed_store`).
+    ``bed_store``: a folder of the beds (deposited and re-settled) the evaluations start from
+    (:mod:`shake_env.bed_store`).
 
     Gamma comes first so that an interrupted ladder has every run at the first Gamma, and a
     bed's designs are together so that each finished bed adds a complete paired sample.
@@ -487,8 +488,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     (``shake_env.DemError``) gives ``status = "failed"`` with the reason. With a ``series_dir``, the
     evaluation checkpoints to ``<series_dir>/../checkpoints/`` every 2 minutes, and a stopped one
     resumes from there (one left by another engine or run definition is dropped, with a warning).
-    With a ``bed_store``, an evaluation that starts (not one that resumes) takes its deposited bed
-    from the store, or puts this machine's there (:func:`shake_env.bed_store.use_stored`).
+    With a ``bed_store``, an evaluation that starts (not one that resumes) takes its beds, the
+    deposit and any re-settle of it, from the store, or puts this machine's there
+    (:func:`shake_env.bed_store.use_stored`).
     """
     import warnings
 
@@ -787,8 +789,9 @@ def run_ladder(
     """Run (or resume) the ladder's evaluations into ``out``; returns counts.
 
     ``desc`` labels the progress bar (the screen runs through here too). ``bed_store``: a folder
-    that keeps the deposited beds evaluations start from, so that a run continued on another
-    machine starts from the same grains (:mod:`shake_env.bed_store`; the CLI's is ``<out>/beds``).
+    that keeps the beds evaluations start from (deposited and re-settled), so that a run
+    continued on another machine starts from the same grains without re-settling them
+    (:mod:`shake_env.bed_store`; the CLI's is ``<out>/beds``).
 
     Evaluations already in ``<out>/results.csv`` are skipped; each finished one is stored at
     once, so an interrupt loses only the evaluations in flight. An evaluation that starts from
