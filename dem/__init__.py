@@ -13,13 +13,14 @@ Public API (everything else is internal):
   :func:`release_and_settle`, :func:`resettle`, :func:`glue_floor_layer` (a rough floor);
 - observables: module :mod:`dem.observe`; math that gives the same bits on every CPU:
   module :mod:`dem.libm`; snapshots: :func:`save_snapshot`,
-  :func:`load_snapshot`, :func:`default_file_mode` (the mode their atomic writes give files);
+  :func:`load_snapshot`; files written whole or not at all: :func:`atomic_write`, :func:`default_file_mode`;
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
 """
 
 from . import libm, observe
 from .body import RigidBody, lattice_rectangle, rectangle_body
 from .errors import DemError, SettlingTimeout, SimulationUnstable, SnapshotMismatch
+from .files import atomic_write, default_file_mode
 from .motion import DisplacementSeries, Sinusoid, Static, WallMotion
 from .params import (
     G_EARTH,
@@ -52,7 +53,6 @@ from .prepare import (
 )
 from .presets import PRESETS, get_preset, make_preset
 from .simulation import Simulation
-from .snapshot import default_file_mode
 from .snapshot import load as load_snapshot
 from .snapshot import read_meta as read_snapshot_meta
 from .snapshot import save as save_snapshot
@@ -120,7 +120,7 @@ code bitwise equivalent to it.
 
 __all__ = [
     "BITWISE_EQUIVALENT", "CODE_HASH", "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams",
-    "DemError", "DisplacementSeries", "default_file_mode",
+    "DemError", "DisplacementSeries", "atomic_write", "default_file_mode",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",

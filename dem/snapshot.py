@@ -13,13 +13,13 @@ from __future__ import annotations
 
 import json
 import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from .body import RigidBody
 from .errors import SnapshotMismatch
+from .files import atomic_write
 from .motion import WallMotion
 from .params import BedParams, ContactParams, SolverParams, params_hash, physics_dict
 from .simulation import BodyRecord, Simulation
@@ -58,36 +58,7 @@ def save(sim: Simulation, path: str | os.PathLike) -> Path:
         arrays[f"body{k}_segments"] = r.body.segments
         arrays[f"body{k}_reference"] = r.body.reference_site
         arrays[f"body{k}_site_index"] = r.site_index
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta)), **arrays)
-        os.chmod(tmp, default_file_mode())  # mkstemp makes it private: others sharing a cache read it
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
-
-
-def default_file_mode() -> int:
-    """The mode ``open()`` gives a new file here: ``0o666`` less the process's umask.
-
-    The umask is read from ``/proc/self/status`` where Linux has it; elsewhere it is read by
-    setting it and setting it back, which another thread creating a file at that moment sees.
-    """
-    try:
-        with open("/proc/self/status") as fh:
-            for line in fh:
-                if line.startswith("Umask:"):
-                    return 0o666 & ~int(line.split()[1], 8)
-    except OSError:
-        pass
-    mask = os.umask(0)
-    os.umask(mask)
-    return 0o666 & ~mask
+    return atomic_write(path, lambda fh: np.savez(fh, meta=np.array(json.dumps(meta)), **arrays))
 
 
 def read_meta(path: str | os.PathLike) -> dict:

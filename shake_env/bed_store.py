@@ -19,7 +19,6 @@ from __future__ import annotations
 
 import os
 import shutil
-import tempfile
 import warnings
 from pathlib import Path
 
@@ -46,15 +45,8 @@ def _copy_atomic(src: Path, dst: Path) -> None:
         pairs.append((bed_cache._base_record(src), bed_cache._base_record(dst)))
     pairs.append((bed_cache._sidecar(src), bed_cache._sidecar(dst)))
     for a, b in pairs:
-        fd, tmp = tempfile.mkstemp(dir=b.parent, prefix=b.name, suffix=".tmp")
-        os.close(fd)
-        try:
-            shutil.copyfile(a, tmp)
-            os.chmod(tmp, dem.default_file_mode())  # mkstemp makes it private
-            os.replace(tmp, b)
-        except BaseException:
-            Path(tmp).unlink(missing_ok=True)
-            raise
+        with a.open("rb") as src_fh:
+            dem.atomic_write(b, lambda fh, src_fh=src_fh: shutil.copyfileobj(src_fh, fh))
 
 
 def _verified(path: Path) -> bool:

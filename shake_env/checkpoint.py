@@ -190,19 +190,8 @@ def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], 
         meta["since"] = {k: float(since[k]) for k in ("wall_s", "shaken_s")}
     arrays = {f"series_{k}": np.asarray(series[k], dtype=np.float64) for k in SERIES}
     arrays.update({f"rotation_{k}": np.asarray(v, dtype=np.float64) for k, v in rotation.items()})
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as fh:
-            np.savez(fh, meta=np.array(json.dumps(meta, default=_json_default)), snapshot=blob, **arrays)
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.chmod(tmp, dem.default_file_mode())  # mkstemp makes it private
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
+    return dem.atomic_write(path, lambda fh: np.savez(
+        fh, meta=np.array(json.dumps(meta, default=_json_default)), snapshot=blob, **arrays), durable=True)
 
 
 class CorruptCheckpoint(Exception):

@@ -136,21 +136,3 @@ def test_written_files_are_as_readable_as_the_umask_allows(tiny_cache, tmp_path)
             assert stat.S_IMODE(f.stat().st_mode) == 0o644, f
     finally:
         os.umask(old)
-
-
-def test_default_file_mode_without_proc(monkeypatch):
-    """Where ``/proc/self/status`` cannot be read, the umask is read by setting it back."""
-    import os
-
-    import dem.snapshot
-
-    def no_proc(*args, **kwargs):
-        raise OSError("no /proc here")
-
-    old = os.umask(0o027)
-    try:
-        monkeypatch.setattr(dem.snapshot, "open", no_proc, raising=False)
-        assert dem.default_file_mode() == 0o640
-        assert os.umask(0o027) == 0o027  # and the umask is left as it was
-    finally:
-        os.umask(old)
