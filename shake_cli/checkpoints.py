@@ -81,8 +81,10 @@ def run(args: argparse.Namespace) -> int:
             bad += not d["engine_ok"]
             rest = wall_left_s(d)
             left = f" (about {_duration(rest)} left at that pace)" if rest > 0 else ""
-            print(f"  {f.name}: {d['preset']}, bed {d['seed']}, {d['scenario']}: shaken "
-                  f"{d['shaken_s']:.2f} of {d['duration_s']:g} s ({100 * frac:.0f} %)"
+            where = (f"releasing (the building settles before {d['duration_s']:g} s of shaking)"
+                     if d["phase"] == "release" else
+                     f"shaken {d['shaken_s']:.2f} of {d['duration_s']:g} s ({100 * frac:.0f} %)")
+            print(f"  {f.name}: {d['preset']}, bed {d['seed']}, {d['scenario']}: {where}"
                   f"{', toppled' if d['toppled'] else ''}; {d['wall_s'] / 60:.1f} min of wall so far"
                   f"{left}, "
                   f"written {max(now - d['written'], 0) / 60:.0f} min ago; {state}")

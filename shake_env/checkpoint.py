@@ -1,19 +1,23 @@
 """Checkpoints inside one evaluation: write, read and check them, and catch SIGTERM/SIGINT.
 
-:func:`shake_env.evaluate` with ``checkpoint=PATH`` writes, while it shakes, one file that holds
-everything needed to go on: the engine's complete state (a :func:`dem.save_snapshot` snapshot),
-the series sampled so far, the bookkeeping of the evaluation (shake start step, release metrics,
-mass, toppled state) and the evaluation's inputs. The same call finds the file and continues from
-it; since the engine continues from a snapshot bitwise, the :class:`~shake_env.Result` is the
+:func:`shake_env.evaluate` with ``checkpoint=PATH`` writes, while it releases the building and
+while it shakes, one file that holds everything needed to go on: the engine's complete state (a
+:func:`dem.save_snapshot` snapshot), the series sampled so far, the bookkeeping of the evaluation
+(its phase; the release's start step, or the shake start step, release metrics and toppled state;
+the mass) and the evaluation's inputs. The same call finds the file and continues from it; since
+the engine continues from a snapshot bitwise, the :class:`~shake_env.Result` is the
 uninterrupted run's to the last bit (``wall_time_s`` apart).
 
 The file is a NumPy ``.npz`` (an uncompressed zip) with the members
 
 - ``meta``: JSON, ``{"kind": KIND, "format": FORMAT_VERSION, "inputs": {...}, "state": {...},
   "rotation_keys": [...]}``: ``inputs`` as :func:`inputs` makes them, ``state`` the bookkeeping
-  (``shake_step``, ``samples``, ``release_time``, ``release_sink``, ``z_placed``, ``mass``,
-  ``rho_eff``, ``toppled_at``, ``wall_time_s``; floats as JSON writes them, which read back
-  exactly); and, optionally, ``since``: ``{"wall_s", "shaken_s"}``, the wall time and the shaking
+  (floats as JSON writes them, which read back exactly): while shaking (``phase`` "shake", or
+  no ``phase``) :data:`STATE_KEYS`, ``shake_step``, ``samples``, ``release_time``,
+  ``release_sink``, ``z_placed``, ``mass``, ``rho_eff``, ``toppled_at``, ``wall_time_s``; while
+  the building settles after its release (``phase`` "release") :data:`RELEASE_STATE_KEYS`, the
+  step the release began at (``release_step0``) instead of the shaking's keys, and empty series;
+  and, optionally, ``since``: ``{"wall_s", "shaken_s"}``, the wall time and the shaking
   time at which the process that wrote the file began shaking (it started or resumed there), for
   the pace of the machine it runs on;
 - ``series_t``, ``series_h``, ``series_theta``: the h/theta samples so far (s, m, rad);
@@ -64,6 +68,18 @@ SERIES = ("t", "h", "theta")
 
 STATE_KEYS = ("shake_step", "samples", "release_time", "release_sink", "z_placed", "mass", "rho_eff",
               "toppled_at", "wall_time_s")
+"""The bookkeeping of a checkpoint written while shaking."""
+
+RELEASE_STATE_KEYS = ("phase", "release_step0", "samples", "z_placed", "mass", "rho_eff", "wall_time_s")
+"""The bookkeeping of a checkpoint written while the released building settles (``phase`` "release")."""
+
+RELEASE, SHAKE = "release", "shake"
+"""The phases a checkpoint can be written in (``state["phase"]``; absent: shaking)."""
+
+
+def phase(state: dict[str, Any]) -> str:
+    """The phase of a checkpoint's bookkeeping: :data:`RELEASE` or :data:`SHAKE`."""
+    return state.get("phase", SHAKE)
 
 
 def every_seconds(every: float | None) -> float:
@@ -81,15 +97,21 @@ class Saved:
 
     Attributes:
         sim: the simulation at the checkpoint.
-        state: the bookkeeping (keys :data:`STATE_KEYS`).
+        state: the bookkeeping (keys :data:`STATE_KEYS`, or :data:`RELEASE_STATE_KEYS`).
         series: the h/theta samples so far (``t``, ``h``, ``theta`` lists).
         rotation: the rotation series so far (lists; empty for non-sinusoidal shaking).
+        phase: :data:`RELEASE` or :data:`SHAKE`, which ``state`` has.
     """
 
     sim: dem.Simulation
     state: dict[str, Any]
     series: dict[str, list[float]]
     rotation: dict[str, list[float]]
+
+    @property
+    def phase(self) -> str:
+        """Which phase the checkpoint was written in (:data:`RELEASE` or :data:`SHAKE`)."""
+        return phase(self.state)
 
 
 def _plain(obj: Any) -> Any:
@@ -167,6 +189,10 @@ def check_inputs(path: str | os.PathLike, saved: dict[str, Any], wanted: dict[st
         f"resumed by this call: delete it to start over, or pass another checkpoint path")
 
 
+def _keys(state: dict[str, Any]) -> tuple[str, ...]:
+    return RELEASE_STATE_KEYS if phase(state) == RELEASE else STATE_KEYS
+
+
 def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], state: dict[str, Any],
           series: dict[str, list[float]], rotation: dict[str, list[float]],
           since: dict[str, float] | None = None) -> Path:
@@ -185,7 +211,7 @@ def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], 
         with contextlib.suppress(FileNotFoundError):
             os.unlink(snap)
     meta = {"kind": KIND, "format": FORMAT_VERSION, "inputs": inputs,
-            "state": {k: state[k] for k in STATE_KEYS}, "rotation_keys": list(rotation)}
+            "state": {k: state[k] for k in _keys(state)}, "rotation_keys": list(rotation)}
     if since is not None:
         meta["since"] = {k: float(since[k]) for k in ("wall_s", "shaken_s")}
     arrays = {f"series_{k}": np.asarray(series[k], dtype=np.float64) for k in SERIES}
@@ -208,7 +234,8 @@ def _read_raw(path: Path) -> tuple[dict, dict[str, np.ndarray]]:
             if meta.get("format") != FORMAT_VERSION:
                 raise CorruptCheckpoint(f"format {meta.get('format')!r}, not {FORMAT_VERSION}")
             missing = [k for k in ("inputs", "state", "rotation_keys") if k not in meta]
-            missing += [k for k in STATE_KEYS if k not in meta.get("state", {})]
+            state = meta.get("state", {})
+            missing += [k for k in _keys(state) if k not in state] if isinstance(state, dict) else ["state"]
             if missing:
                 raise CorruptCheckpoint(f"meta lacks {', '.join(missing)}")
             names = ["snapshot", *(f"series_{k}" for k in SERIES),
@@ -267,17 +294,18 @@ def describe(path: str | os.PathLike) -> dict[str, Any]:
     """What a checkpoint file holds, for a progress listing (the engine's snapshot is not loaded).
 
     Returns:
-        ``path``, ``preset``, ``seed``, ``scenario`` (name), ``duration_s`` (planned shaking),
-        ``shaken_s`` (shaking time sampled so far), ``toppled``, ``wall_s`` (the evaluation's
-        wall time so far), ``since_wall_s``, ``since_shaken_s`` (the wall and shaking time at which
-        the process that wrote it began shaking, NaN for files without them), ``written`` (the
-        file's modification time, Unix s), ``engine_ok``
+        ``path``, ``preset``, ``seed``, ``scenario`` (name), ``phase`` (:data:`RELEASE`: the
+        building still settles after its release; :data:`SHAKE`), ``duration_s`` (planned
+        shaking), ``shaken_s`` (shaking time sampled so far, 0 while releasing), ``toppled``,
+        ``wall_s`` (the evaluation's wall time so far), ``since_wall_s``, ``since_shaken_s``
+        (the wall and shaking time at which the process that wrote it began shaking, NaN for
+        files without them), ``written`` (the file's modification time, Unix s), ``engine_ok``
         (whether it was written by this engine, :data:`dem.ENGINE_HASH`: another engine's is
         refused on resume) and ``error`` (None, or why the file cannot be read: such a file is
         started over on resume).
     """
     path = Path(path)
-    out: dict[str, Any] = {"path": str(path), "preset": None, "seed": None, "scenario": None,
+    out: dict[str, Any] = {"path": str(path), "preset": None, "seed": None, "scenario": None, "phase": None,
                            "duration_s": math.nan, "shaken_s": math.nan, "toppled": False,
                            "wall_s": math.nan, "since_wall_s": math.nan, "since_shaken_s": math.nan,
                            "written": path.stat().st_mtime, "engine_ok": False,
@@ -291,7 +319,8 @@ def describe(path: str | os.PathLike) -> dict[str, Any]:
     t = arrays["series_t"]
     out.update(preset=inp.get("preset"), seed=inp.get("seed"), scenario=inp["scenario"].get("name"),
                duration_s=float(inp["scenario"].get("duration") or math.nan),
-               shaken_s=float(t[-1]) if len(t) else 0.0, toppled=bool(state["toppled_at"]),
+               phase=phase(state), shaken_s=float(t[-1]) if len(t) else 0.0,
+               toppled=bool(state.get("toppled_at")),
                wall_s=float(state["wall_time_s"]), engine_ok=inp.get("ENGINE_HASH") == dem.ENGINE_HASH)
     since = meta.get("since")
     if isinstance(since, dict):
@@ -313,7 +342,7 @@ def remove(path: str | os.PathLike | None) -> None:
 
 
 class Writer:
-    """The shaking's checkpoint callback (a ``Simulation.advance`` ``at`` callback, listed last).
+    """The checkpoint callback of the release or the shaking (a ``Simulation.advance`` ``at`` callback, last).
 
     At each of its steps it writes a checkpoint when ``every`` wall-clock seconds have passed since
     the last one (or since the shaking began or resumed), and when a SIGTERM or SIGINT has come
@@ -325,8 +354,8 @@ class Writer:
         every: wall-clock seconds between checkpoints (``None``: :data:`CHECKPOINT_EVERY`; 0: at
             every step the writer is called).
         inputs: the evaluation's :func:`inputs`.
-        state: the bookkeeping (keys :data:`STATE_KEYS` but ``samples`` and ``wall_time_s``,
-            which the writer fills in).
+        state: the bookkeeping (keys :data:`STATE_KEYS`, or :data:`RELEASE_STATE_KEYS` for the
+            release, but ``samples`` and ``wall_time_s``, which the writer fills in).
         series: the h/theta lists (``t``, ``h``, ``theta``).
         rotation: the rotation lists.
         wall0: ``time.perf_counter()`` at the evaluation's start, less any wall time before the
@@ -358,7 +387,7 @@ class Writer:
 
     def write(self, sim: dem.Simulation) -> None:
         """Write the checkpoint now."""
-        state = dict(self.state, samples=len(self.series["t"]) - 1,
+        state = dict(self.state, samples=max(len(self.series["t"]) - 1, 0),
                      wall_time_s=time.perf_counter() - self.wall0)
         write(self.path, sim, self.inputs, state, self.series, self.rotation, self.since)
         self.last = time.monotonic()

@@ -239,6 +239,62 @@ def _release(sim: dem.Simulation, preset: dem.Preset, recorder: Recorder | None,
                                   callback=lambda s: recorder.frame(s, "release"))
 
 
+RELEASE_MIN_TIME = 0.02
+"""Simulated seconds a released building falls before its settling is tested: the ``min_time`` that
+:func:`dem.release_and_settle` gives :func:`dem.settle` (s)."""
+
+
+def _release_resumable(sim: dem.Simulation, preset: dem.Preset, step0: int, writer: ckpt.Writer,
+                       recorder: Recorder | None, progress: bool) -> float:
+    """:func:`dem.release_and_settle` of a body released at step ``step0``, from wherever ``sim`` is.
+
+    It makes :func:`dem.settle`'s test at the same steps with the same arithmetic: every
+    ``check = round(settle_check_interval / dt)`` steps counted from ``step0``, after
+    :data:`RELEASE_MIN_TIME`, settled when the kinetic energy is below ``preset.ke_threshold``;
+    ``elapsed = sim.time - step0 dt``. A run resumed from a checkpoint written at any step
+    therefore ends the release at the same step with the same time as the uninterrupted one,
+    bit for bit. ``writer`` (a release-phase :class:`shake_env.checkpoint.Writer`) is called every
+    :data:`shake_env.checkpoint.CHECK_STEPS` steps and at each test step, before the test.
+
+    Returns:
+        The release's simulated time, s.
+
+    Raises:
+        dem.SettlingTimeout: not settled after ``preset.body_settle_max_time``.
+    """
+    dt = sim.solver.dt
+    check = max(1, round(preset.settle_check_interval / dt))
+    t0 = step0 * dt  # Simulation.time at the release's start
+    callback = every = None
+    if recorder is not None:
+        every = max(1, round(1.0 / (recorder.frame_rate * dt)))
+        callback = lambda s: recorder.frame(s, "release")  # noqa: E731
+    bar = None
+    if progress:
+        from tqdm.auto import tqdm
+        bar = tqdm(total=preset.body_settle_max_time, initial=sim.time - t0, desc="settling intruder",
+                   unit="sim s", leave=False,
+                   bar_format="{l_bar}{bar}| {n:.3f}/{total:.2f} sim s [{elapsed}<{remaining}]")
+    try:
+        while True:
+            if sim.step > step0 and (sim.step - step0) % check == 0:  # a test step (also on a resume)
+                elapsed = sim.time - t0
+                if elapsed >= RELEASE_MIN_TIME and sim.kinetic_energy() < preset.ke_threshold:
+                    return elapsed
+                if elapsed >= preset.body_settle_max_time:
+                    raise dem.SettlingTimeout(
+                        f"intruder not settled after {elapsed:.3f} s of simulated time: kinetic energy "
+                        f"{sim.kinetic_energy():.3e} J > threshold {preset.ke_threshold:.1e} J")
+            n = check - (sim.step - step0) % check
+            sim.advance(n, callback=callback, every=every, at=[(writer.steps(n, []), writer)])
+            if bar is not None:
+                bar.update(sim.dt * n)
+                bar.set_postfix(ke=f"{sim.kinetic_energy():.2e} J")
+    finally:
+        if bar is not None:
+            bar.close()
+
+
 def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed: int = 0,
              preset: str | dem.Preset = DEFAULT_PRESET, *, cache_dir=None,
              recorder: Recorder | None = None,
@@ -282,7 +338,9 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             engine (``dem.ENGINE_HASH``) is refused (``ValueError``); a damaged one is
             reported (``RuntimeWarning``) and the run starts over. The file is deleted when
             the evaluation ends (a Result or an engine error). A recorder sees only the
-            resumed part. The release is not checkpointed: a run stopped during it starts over.
+            resumed part. The settling of the released building is checkpointed too (the
+            ``paper`` preset takes ~20 min there), with its own bookkeeping; a resumed release
+            settles at the same step as an uninterrupted one.
         checkpoint_every: wall-clock seconds between checkpoints (None: 600; 0: at every
             sample), looked at on the sample steps and every 20000 steps.
 
@@ -339,20 +397,39 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         ckpt.every_seconds(checkpoint_every)
         inputs = ckpt.inputs(design, sc, seed, p, sample_rate, topple_deg, reward)
         saved = ckpt.read(checkpoint, p, inputs)
+    shaken = saved is not None and saved.phase == ckpt.SHAKE  # resumed in the shaking
     sim = None
     shake_step = None
     toppled_at: list[float] = []
     try:
-        if saved is None:
-            sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
-            mass, rho_eff = body_mass(sim, body, sc.density_ratio)
-            dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
-            sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
-            z_placed = float(ob.reference_point(sim)[1])
+        if not shaken:
+            if saved is None:
+                sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
+                mass, rho_eff = body_mass(sim, body, sc.density_ratio)
+                dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
+                sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
+                z_placed = float(ob.reference_point(sim)[1])
+                release_step0 = sim.step
+            else:  # resume the release where the checkpoint left it
+                sim, st = saved.sim, saved.state
+                mass, rho_eff, z_placed = st["mass"], st["rho_eff"], st["z_placed"]
+                release_step0 = st["release_step0"]
+                wall0 -= st["wall_time_s"]
             if recorder is not None:
                 recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
-                                     "segments": body.segment_names, "phase": "release"})
-            release_time = _release(sim, p, recorder, progress)
+                                     "segments": body.segment_names, "phase": "release",
+                                     **({} if saved is None else {"resumed": True})})
+            if checkpoint is None:
+                release_time = _release(sim, p, recorder, progress)
+            else:
+                rel_state = {"phase": ckpt.RELEASE, "release_step0": release_step0, "z_placed": z_placed,
+                             "mass": float(mass), "rho_eff": float(rho_eff)}
+                rel = ckpt.Writer(checkpoint, checkpoint_every, inputs, rel_state,
+                                  {"t": [], "h": [], "theta": []}, {}, wall0)
+                if recorder is not None:
+                    recorder.frame(sim, "release")
+                with rel.catch_signals(sim):
+                    release_time = _release_resumable(sim, p, release_step0, rel, recorder, progress)
             sim.set_wall_motion(motion)
             ob.mark_shake_start(sim)
             release_sink = z_placed - float(ob.reference_point(sim)[1])
@@ -388,7 +465,7 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
         rot: dict[str, list[float]] = {}
         if sc.kind == "sinusoid":
             rot = _rotation_sampler(sim, sc.frequency, duration, shake_step, at,
-                                    None if saved is None else saved.rotation)
+                                    saved.rotation if shaken else None)
         if recorder is not None:
             recorder.frame(sim, "shake")
             k_frame = max(1, round(1.0 / (recorder.frame_rate * sim.dt)))

@@ -569,7 +569,9 @@ def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2,
         if not path.exists() or (since is not None and path.stat().st_mtime < since):
             continue
         d = describe(path)
-        if d["error"] is None and d["duration_s"] > 0:
+        if d["error"] is None and d["phase"] == "release":
+            got.append((-1.0, f"{eid} releasing"))
+        elif d["error"] is None and d["duration_s"] > 0:
             got.append((d["shaken_s"] / d["duration_s"], f"{eid} {d['shaken_s']:.1f}/{d['duration_s']:g} s"))
     got.sort()
     line = ", ".join(text for _, text in got[:limit])

@@ -31,8 +31,8 @@ def test_a_stopped_study_evaluation_resumes_from_its_checkpoint(bed_cache, tmp_p
     monkeypatch.setattr(worker, "CHECKPOINT_EVERY", 0.0)  # write at every check step
     orig, calls = ck.Writer.__call__, [0]
 
-    def crash(self, sim):  # the process dies at the 9th check step, after 8 checkpoints
-        calls[0] += 1
+    def crash(self, sim):  # the process dies at the shaking's 9th check step, after 8 checkpoints there
+        calls[0] += ck.phase(self.state) == ck.SHAKE
         if calls[0] == 9:
             raise RuntimeError("crash")
         orig(self, sim)

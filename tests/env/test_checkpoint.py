@@ -56,23 +56,24 @@ def assert_same(a, b):
     assert a.reward == b.reward and a.reward_terms == b.reward_terms
 
 
-def crash_after(monkeypatch, calls: int):
-    """Make the checkpoint callback raise at its ``calls``-th call, before it writes (a crash)."""
+def crash_after(monkeypatch, calls: int, phase: str = ck.SHAKE):
+    """Make the checkpoint callback raise at its ``calls``-th call in ``phase``, before writing (a crash)."""
     orig, n = ck.Writer.__call__, [0]
 
     def call(self, sim):
-        n[0] += 1
-        if n[0] == calls:
-            raise RuntimeError("crash")
+        if ck.phase(self.state) == phase:
+            n[0] += 1
+            if n[0] == calls:
+                raise RuntimeError("crash")
         orig(self, sim)
 
     monkeypatch.setattr(ck.Writer, "__call__", call)
 
 
-def interrupted(beds, path, monkeypatch, calls=9, **kw):
-    """Run until a crash at the ``calls``-th check step, checkpointing at each one before."""
+def interrupted(beds, path, monkeypatch, calls=9, phase=ck.SHAKE, **kw):
+    """Run until a crash at the ``calls``-th check step of ``phase``, checkpointing at each one before."""
     with monkeypatch.context() as m:
-        crash_after(m, calls)
+        crash_after(m, calls, phase)
         with pytest.raises(RuntimeError, match="crash"):
             run(beds, checkpoint=path, checkpoint_every=0.0, **kw)
     assert path.exists()
@@ -89,6 +90,68 @@ def test_crash_and_resume_is_bitwise_the_uninterrupted_run(beds, reference, tmp_
     assert_same(res, reference)
     assert not path.exists() and os.listdir(path.parent) == []  # deleted at the end, no temporary files
     assert_same(run(beds, checkpoint=path, checkpoint_every=3600.0), reference)  # a run never stopped
+
+
+def release_calls(beds) -> list[int]:
+    """The steps at which the release's checkpoint writer is called, in an uninterrupted run."""
+    steps, orig = [], ck.Writer.__call__
+
+    def call(self, sim):
+        if ck.phase(self.state) == ck.RELEASE:
+            steps.append(sim.step)
+        orig(self, sim)
+
+    with pytest.MonkeyPatch.context() as m:
+        m.setattr(ck.Writer, "__call__", call)
+        run(beds, checkpoint=Path(beds) / "probe.ckpt", checkpoint_every=3600.0)
+    return steps
+
+
+def test_a_run_stopped_while_the_building_settles_resumes_bitwise(beds, reference, tmp_path, monkeypatch):
+    """The release is checkpointed too: stopped mid-way between two of its tests, or at the step
+    where it ends, the resumed run settles at the same step and gives the uninterrupted Result."""
+    monkeypatch.setattr(ck, "CHECK_STEPS", 1000)  # calls between the release's tests (every 0.01 s)
+    steps = release_calls(beds)
+    assert len(steps) > 8
+    check = round(dem.get_preset("tiny").settle_check_interval / dem.get_preset("tiny").solver.dt)
+    path = tmp_path / "r.ckpt"
+    interrupted(beds, path, monkeypatch, calls=3, phase=ck.RELEASE)
+    meta = ck._read_raw(path)[0]
+    step0, at = meta["state"]["release_step0"], steps[1]  # written at the 2nd call, then crashed
+    assert meta["state"]["phase"] == ck.RELEASE and (at - step0) % check != 0  # between two tests
+    d = ck.describe(path)
+    assert d["phase"] == ck.RELEASE and d["shaken_s"] == 0.0
+    from studies.ladder import in_flight
+
+    assert in_flight(tmp_path, ["r"]) == "r releasing"
+    interrupted(beds, path, monkeypatch, calls=4, phase=ck.RELEASE)  # resumed, stopped again further on
+    assert_same(run(beds, checkpoint=path, checkpoint_every=0.0), reference)
+    # stopped at the first call of the shaking: the checkpoint is the release's last, at its end
+    interrupted(beds, path, monkeypatch, calls=1)
+    meta = ck._read_raw(path)[0]
+    saved = ck.read(path, dem.get_preset("tiny"), meta["inputs"])
+    assert saved.phase == ck.RELEASE and saved.sim.step == steps[-1]  # the release's last test step
+    assert_same(run(beds, checkpoint=path), reference)
+    assert not path.exists()
+
+
+def test_a_signal_while_the_building_settles_writes_a_release_checkpoint(beds, reference, tmp_path,
+                                                                         monkeypatch):
+    path = tmp_path / "s.ckpt"
+    orig, n = ck.Writer.__call__, [0]
+
+    def call(self, sim):
+        n[0] += 1
+        if n[0] == 4:
+            signal.raise_signal(signal.SIGINT)
+        orig(self, sim)
+
+    with monkeypatch.context() as m:
+        m.setattr(ck.Writer, "__call__", call)
+        with pytest.raises(KeyboardInterrupt):
+            run(beds, checkpoint=path, checkpoint_every=3600.0)
+    assert ck.phase(ck._read_raw(path)[0]["state"]) == ck.RELEASE
+    assert_same(run(beds, checkpoint=path), reference)
 
 
 def test_sigint_in_process_writes_and_raises_keyboard_interrupt(beds, reference, tmp_path, monkeypatch):

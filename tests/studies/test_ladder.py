@@ -490,8 +490,8 @@ def test_the_progress_line_says_how_far_evaluations_in_flight_have_shaken(bed_ca
     sc = Scenario(name="s", gamma=1.0, duration=0.2)
     orig, n = ck.Writer.__call__, [0]
 
-    def crash_at_ninth(self, sim):  # checkpoint eight times, then crash as a stopped job would
-        n[0] += 1
+    def crash_at_ninth(self, sim):  # checkpoint eight times in the shaking, then crash as a stopped job would
+        n[0] += ck.phase(self.state) == ck.SHAKE
         if n[0] == 9:
             raise RuntimeError("crash")
         orig(self, sim)
