@@ -135,6 +135,16 @@ def test_a_run_stopped_while_the_building_settles_resumes_bitwise(beds, referenc
     assert not path.exists()
 
 
+def test_the_checkpointed_release_tests_settling_as_dem_does(beds, tmp_path):
+    """With a threshold every state meets, the release ends at dem's minimum time: both loops agree."""
+    loose = dem.get_preset("tiny").replace(ke_threshold=1e9)
+    sc = Scenario(name="ckpt-tick", gamma=1.0, duration=0.02)
+    a = evaluate(Design.ring(), sc, seed=0, preset=loose, cache_dir=beds)
+    b = evaluate(Design.ring(), sc, seed=0, preset=loose, cache_dir=beds, checkpoint=tmp_path / "t.ckpt")
+    assert a.metrics["release_time_s"] == b.metrics["release_time_s"] < 0.05
+    assert np.array_equal(a.theta_deg, b.theta_deg) and np.array_equal(a.h_mm, b.h_mm)
+
+
 def test_a_signal_while_the_building_settles_writes_a_release_checkpoint(beds, reference, tmp_path,
                                                                          monkeypatch):
     path = tmp_path / "s.ckpt"
