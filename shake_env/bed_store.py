@@ -8,7 +8,7 @@ evaluations started from, as the cache's own files (the snapshot, its ``.sha256`
 for a re-settled bed, its ``.base`` record; same names): the deposited bed of the root preset
 (:func:`shake_env.bed_cache.root_preset`) and each bed re-settled from it (``bed_from``), so that
 a machine that continues a study neither deposits nor re-settles again (re-settling the study's
-bed under the ``paper`` contacts takes ~20 min).
+bed under the ``paper`` contacts is a long run of its own).
 
 Before an evaluation starts, :func:`use_stored` makes the machine's cache hold the store's beds,
 the deposit first; where the store has no bed of that preset and seed yet, the cache's (built

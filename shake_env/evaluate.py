@@ -338,9 +338,9 @@ def evaluate(design: Design, scenario: Scenario | str = "study-gamma-1.0", seed:
             engine (``dem.ENGINE_HASH``) is refused (``ValueError``); a damaged one is
             reported (``RuntimeWarning``) and the run starts over. The file is deleted when
             the evaluation ends (a Result or an engine error). A recorder sees only the
-            resumed part. The settling of the released building is checkpointed too (the
-            ``paper`` preset takes ~20 min there), with its own bookkeeping; a resumed release
-            settles at the same step as an uninterrupted one.
+            resumed part. The settling of the released building is checkpointed too, with
+            its own bookkeeping; a resumed release settles at the same step as an
+            uninterrupted one.
         checkpoint_every: wall-clock seconds between checkpoints (None: 600; 0: at every
             sample), looked at on the sample steps and every 20000 steps.
 
