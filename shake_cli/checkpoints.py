@@ -63,7 +63,7 @@ def _duration(s: float) -> str:
 
 def run(args: argparse.Namespace) -> int:
     """Print one line per checkpoint; 1 when any cannot be resumed by this engine, else 0."""
-    from shake_env.checkpoint import describe
+    from shake_env.checkpoint import RELEASE, describe
 
     now = time.time()
     bad = 0
@@ -82,7 +82,7 @@ def run(args: argparse.Namespace) -> int:
             rest = wall_left_s(d)
             left = f" (about {_duration(rest)} left at that pace)" if rest > 0 else ""
             where = (f"releasing (the building settles before {d['duration_s']:g} s of shaking)"
-                     if d["phase"] == "release" else
+                     if d["phase"] == RELEASE else
                      f"shaken {d['shaken_s']:.2f} of {d['duration_s']:g} s ({100 * frac:.0f} %)")
             print(f"  {f.name}: {d['preset']}, bed {d['seed']}, {d['scenario']}: {where}"
                   f"{', toppled' if d['toppled'] else ''}; {d['wall_s'] / 60:.1f} min of wall so far"

@@ -39,7 +39,6 @@ def _copy_atomic(src: Path, dst: Path) -> None:
     The sidecar goes last: until it is there the copy does not verify. Each file is written to
     a temporary file and renamed into place.
     """
-    dst.parent.mkdir(parents=True, exist_ok=True)
     pairs = [(src, dst)]
     if bed_cache._base_record(src).exists():
         pairs.append((bed_cache._base_record(src), bed_cache._base_record(dst)))
@@ -76,68 +75,63 @@ def _damaged(kept: Path, preset: dem.Preset) -> ValueError:
                       "restore it from version control or delete it to store this machine's bed")
 
 
-def _use_root(root: dem.Preset, seed: int, store, cache_dir) -> None:
-    """The deposited bed: the store's replaces the cache's, or the cache's (deposited here) is stored."""
-    kept = stored_path(root, seed, store)
-    here = bed_cache.bed_path(root, seed, cache_dir)
-    with bed_cache._locked(kept):
-        if kept.exists():
-            if not _verified(kept) or bed_cache._try_load(kept, root, quiet=True) is None:
-                raise _damaged(kept, root)
-            want = bed_cache._sidecar(kept).read_text().strip()
-            with bed_cache._locked(here):
-                have = bed_cache._sidecar(here).read_text().strip() if _verified(here) else None
-                if have != want:
-                    old = None if have is None else _grains(here, root)
-                    _copy_atomic(kept, here)
-                    if old is not None:
-                        new = _grains(here, root)
-                        warnings.warn(
-                            f"bed {root.name!r} seed {seed}: the cache's {here} ({old}) replaced by the "
-                            f"bed store's {kept} ({new}); results "
-                            "made here from the old file started from other grains", RuntimeWarning,
-                            stacklevel=3)
-        else:
-            bed_cache.load_bed(root, seed, cache_dir)  # deposited here if needed
-            _copy_atomic(here, kept)
+def _record(path: Path) -> str | None:
+    """The ``.base`` record of a cached or stored bed (the file hash of the bed it was re-settled from)."""
+    rec = bed_cache._base_record(path)
+    return rec.read_text().strip() if rec.exists() else None
 
 
-def _use_resettled(preset: dem.Preset, seed: int, store, cache_dir) -> None:
-    """A re-settled bed, once its base in the cache is the store's.
+def _into_cache(kept: Path, here: Path, preset: dem.Preset, seed: int, base_hash: str | None) -> None:
+    """Make the cache's file ``here`` the store's ``kept``, warning where it held another bed.
 
-    The store's file is used when it was re-settled from that base (its ``.base`` record);
-    otherwise (no file, or one re-settled from a base the store no longer holds) the bed is
-    re-settled here, or taken from the cache, and stored.
+    ``base_hash``: None for a deposit (another bed there is other grains, named by their digests),
+    else the base's file hash (another bed re-settled from that same base is warned of).
+    """
+    want = bed_cache._sidecar(kept).read_text().strip()
+    with bed_cache._locked(here):
+        have = bed_cache._sidecar(here).read_text().strip() if _verified(here) else None
+        if have == want:
+            return
+        same_base = base_hash is not None and _record(here) == base_hash
+        old = _grains(here, preset) if have is not None and base_hash is None else None
+        _copy_atomic(kept, here)
+        if old is not None:
+            warnings.warn(
+                f"bed {preset.name!r} seed {seed}: the cache's {here} ({old}) replaced by the "
+                f"bed store's {kept} ({_grains(here, preset)}); results "
+                "made here from the old file started from other grains", RuntimeWarning, stacklevel=4)
+        elif have is not None and same_base:  # the same grains re-settled to another bed
+            warnings.warn(
+                f"bed {preset.name!r} seed {seed}: the cache's {here}, re-settled here from "
+                f"the same base bed, differs from the bed store's {kept} (another engine "
+                "build or C library); the store's is used", RuntimeWarning, stacklevel=4)
+
+
+def _use(preset: dem.Preset, seed: int, store, cache_dir) -> None:
+    """One bed of the chain, its base (for a re-settled bed) being the store's in the cache already.
+
+    The store has the bed (for a re-settled one, re-settled from that base: its ``.base``
+    record): the cache's copy becomes the store's file. Otherwise the cache's bed (deposited or
+    re-settled here if needed) goes into the store; a stored re-settle of another base bed is
+    replaced so, with a warning.
     """
     base = bed_cache.bed_base(preset)
-    base_hash = bed_cache.file_hash(base, seed, cache_dir)  # the base's file in the cache now
+    base_hash = None if base is None else bed_cache.file_hash(base, seed, cache_dir)
     kept = Path(store) / bed_cache.bed_path(preset, seed, store).name
     here = bed_cache.bed_path(preset, seed, cache_dir)
     with bed_cache._locked(kept):
         if kept.exists():
             if not _verified(kept):
                 raise _damaged(kept, preset)
-            rec = bed_cache._base_record(kept)
-            if rec.exists() and rec.read_text().strip() == base_hash:
+            if base_hash is None or _record(kept) == base_hash:
                 if bed_cache._try_load(kept, preset, quiet=True, base_hash=base_hash) is None:
                     raise _damaged(kept, preset)
-                want = bed_cache._sidecar(kept).read_text().strip()
-                with bed_cache._locked(here):
-                    same_base = (bed_cache._base_record(here).exists()
-                                 and bed_cache._base_record(here).read_text().strip() == base_hash)
-                    have = bed_cache._sidecar(here).read_text().strip() if _verified(here) else None
-                    if have != want:
-                        _copy_atomic(kept, here)
-                        if have is not None and same_base:  # the same grains re-settled to another bed
-                            warnings.warn(
-                                f"bed {preset.name!r} seed {seed}: the cache's {here}, re-settled here from "
-                                f"the same base bed, differs from the bed store's {kept} (another engine "
-                                "build or C library); the store's is used", RuntimeWarning, stacklevel=3)
+                _into_cache(kept, here, preset, seed, base_hash)
                 return
             warnings.warn(f"bed store file {kept} was re-settled from another base bed than the store's "
                           f"{stored_path(preset, seed, store).name}; re-settling it again",
                           RuntimeWarning, stacklevel=3)
-        bed_cache.load_bed(preset, seed, cache_dir)  # re-settled here if the cache has no such bed
+        bed_cache.load_bed(preset, seed, cache_dir)  # deposited or re-settled here if the cache has none
         _copy_atomic(here, kept)
 
 
@@ -159,7 +153,6 @@ def use_stored(preset: dem.Preset, seed: int, store: str | os.PathLike,
     a bed of this preset: a study's input is never replaced silently by new grains.
     """
     chain = _chain(preset)
-    _use_root(chain[0], seed, store, cache_dir)
-    for p in chain[1:]:
-        _use_resettled(p, seed, store, cache_dir)
+    for p in chain:  # the deposit first: each re-settle checks its base against the cache's
+        _use(p, seed, store, cache_dir)
     return bed_cache.bed_digest(chain[0], seed, cache_dir)

@@ -267,6 +267,7 @@ def _release_resumable(sim: dem.Simulation, preset: dem.Preset, step0: int, writ
     t0 = step0 * dt  # Simulation.time at the release's start
     callback = every = None
     if recorder is not None:
+        recorder.frame(sim, "release")
         every = max(1, round(1.0 / (recorder.frame_rate * dt)))
         callback = lambda s: recorder.frame(s, "release")  # noqa: E731
     bar = None
@@ -426,8 +427,6 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
                              "mass": float(mass), "rho_eff": float(rho_eff)}
                 rel = ckpt.Writer(checkpoint, checkpoint_every, inputs, rel_state,
                                   {"t": [], "h": [], "theta": []}, {}, wall0)
-                if recorder is not None:
-                    recorder.frame(sim, "release")
                 with rel.catch_signals(sim):
                     release_time = _release_resumable(sim, p, release_step0, rel, recorder, progress)
             sim.set_wall_motion(motion)

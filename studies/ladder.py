@@ -561,7 +561,7 @@ def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2,
     then count: an earlier stop's checkpoint of an evaluation still queued is not in flight.
     Empty when none has written a checkpoint yet.
     """
-    from shake_env.checkpoint import describe
+    from shake_env.checkpoint import RELEASE, describe
 
     got = []
     for eid in eval_ids:
@@ -569,7 +569,7 @@ def in_flight(ckpt_dir: str | Path, eval_ids: Iterable[str], limit: int = 2,
         if not path.exists() or (since is not None and path.stat().st_mtime < since):
             continue
         d = describe(path)
-        if d["error"] is None and d["phase"] == "release":
+        if d["error"] is None and d["phase"] == RELEASE:
             got.append((-1.0, f"{eid} releasing"))
         elif d["error"] is None and d["duration_s"] > 0:
             got.append((d["shaken_s"] / d["duration_s"], f"{eid} {d['shaken_s']:.1f}/{d['duration_s']:g} s"))
