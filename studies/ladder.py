@@ -365,6 +365,7 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     ("strict-8s@1s", "fast-kept-8s@1s"),
     ("strict-8s@4s", "fast-kept-8s@4s"),
     ("strict-8s@8s", "fast-kept-8s@8s"),
+    ("paper-2s@1s", "spec-kept-2s@1s"),
     ("paper-2s@2s", "spec-kept-2s@2s"),
     ("fast-kept@1s", "dt-25-kept@1s"),
     ("dt-25-kept@1s", "dt-25@1s"),
