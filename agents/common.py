@@ -46,6 +46,8 @@ column                 meaning
 ``finished_at``        UTC ISO time the driver stored the row
 ``agents_version``     version of the ``shake-env`` distribution that ran the study
 ``host``, ``pid``      where it ran
+``engine``             ``dem.ENGINE_HASH`` of the engine that ran it (``agents.worker.provenance``)
+``machine``            ``dem.machine()``: CPU, OS, numpy / Numba / llvmlite versions
 =====================  ==============================================================
 
 The machinery lives in one module per concept (:mod:`agents.config`, :mod:`agents.store`,

@@ -38,7 +38,7 @@ from .pool import limit_threads
 from .scoring import Candidate, StudyResult
 from .store import ResultsStore
 from .study import Study, design_from_action
-from .worker import _flatten
+from .worker import _flatten, provenance
 
 ALGOS = ("ppo", "sac")
 
@@ -224,6 +224,7 @@ class _ResultsCallback:
                         a = np.asarray(actions)[i].ravel()
                         row.update({f"action_{j}": float(x) for j, x in enumerate(a)})
                     row["agents_version"] = package_version()
+                    row.update(provenance())
                     store.append(row)
                 if self.bar is not None:
                     self.bar.update(len(dones))

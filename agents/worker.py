@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import os
 import socket
 import time
@@ -94,6 +95,18 @@ CHECKPOINT_EVERY = 120.0
 """Wall-clock seconds between an evaluation's checkpoints in a study (``checkpoint_dir``)."""
 
 
+
+@functools.cache
+def provenance() -> dict[str, str]:
+    """``engine`` and ``machine`` of a results row: which trajectories and which computer made it.
+
+    ``engine`` is :data:`dem.ENGINE_HASH` (rows of two engines are other samples of the same
+    statistics), ``machine`` is :func:`dem.machine` (the CPU, OS and numerical libraries).
+    """
+    import dem
+
+    return {"engine": dem.ENGINE_HASH, "machine": dem.machine()}
+
 def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one simulation (worker side) and return its results row.
 
@@ -166,4 +179,5 @@ def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     row["eval_wall_s"] = time.perf_counter() - t0
     row["host"] = socket.gethostname()
     row["pid"] = os.getpid()
+    row.update(provenance())
     return row

@@ -14,6 +14,8 @@ Public API (everything else is internal):
 - observables: module :mod:`dem.observe`; math that gives the same bits on every CPU:
   module :mod:`dem.libm`; snapshots: :func:`save_snapshot`,
   :func:`load_snapshot`; files written whole or not at all: :func:`atomic_write`, :func:`default_file_mode`;
+- provenance: :func:`machine` (the CPU, OS and numerical libraries a result came from),
+  :func:`machine_description`;
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
 """
 
@@ -21,6 +23,7 @@ from . import libm, observe
 from .body import RigidBody, lattice_rectangle, rectangle_body
 from .errors import DemError, SettlingTimeout, SimulationUnstable, SnapshotMismatch
 from .files import atomic_write, default_file_mode
+from .machine import machine, machine_description
 from .motion import DisplacementSeries, Sinusoid, Static, WallMotion
 from .params import (
     G_EARTH,
@@ -124,7 +127,7 @@ __all__ = [
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",
-    "load_snapshot",
+    "load_snapshot", "machine", "machine_description",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
     "reduced_mass", "rectangle_body", "release_and_settle", "resettle", "rescale_damping", "restitution",
     "save_snapshot", "settle", "smallest_m_eff", "sphere_mass", "study_solver", "surface_height", "time_step",

@@ -461,22 +461,6 @@ def tasks(
     return out
 
 
-def machine() -> str:
-    """The CPU, OS and numerical libraries this process runs on, for a results row.
-
-    e.g. ``"Intel(R) Xeon(R) Processor @ 2.00GHz, 2 logical CPUs, Linux 6.1; numpy 2.4.6,
-    numba 0.68.1, llvmlite 0.50.0"``: deposits differ between machines (docs/physics.md,
-    Determinism), and this says which machine a row's grains came from.
-    """
-    import llvmlite
-    import numba
-
-    from dem.bench.report import machine_description
-
-    return (f"{machine_description()}; numpy {np.__version__}, numba {numba.__version__}, "
-            f"llvmlite {llvmlite.__version__}")
-
-
 _TASK_ONLY = ("cache_dir", "bed_store", "series_dir")
 """Task keys that say where things are on this machine, not what ran: not in the results row."""
 
@@ -497,7 +481,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
 
     import shake_env
     from agents.worker import failure_label
-    from dem import ENGINE_HASH
+    from dem import ENGINE_HASH, machine
     from shake_env.bed_cache import bed_digest
     from shake_env.bed_store import use_stored
     from shake_env.checkpoint import CheckpointMismatch

@@ -4,7 +4,8 @@
 :data:`MARK_BEGIN` and :data:`MARK_END` of docs/tasks.md, one section per registered task
 (:func:`task_section`) from the ``bench.json`` found under ``--out-root``: the method table, the
 Pareto front and the PPO learning curve where the bench ran them, the folder's wall time
-(:func:`bench_wall_s`) and what the budget cannot resolve. A task without a bench folder says
+(:func:`bench_wall_s`), the engines and machines its simulations ran on (:func:`bench_provenance`)
+and what the budget cannot resolve. A task without a bench folder says
 "not run".
 """
 
@@ -45,6 +46,41 @@ def bench_wall_s(folder: Path) -> dict[str, float]:
     ppo = sum(json.loads(p.read_text()).get("train_wall_s", 0.0)
               for p in sorted(Path(folder).glob("ppo/snapshots/*.json")))
     return {"eval_wall_s": total, "ppo_train_s": ppo}
+
+
+def bench_provenance(folder: Path) -> dict[tuple[str, str], int]:
+    """Simulations of a bench folder per (engine, machine) their rows name (``agents.worker.provenance``).
+
+    Rows copied between study folders count once; rows stored before rows named them count under
+    ``("", "")``. Two engines, or machines whose beds of a seed are other grains, make other samples
+    of the same statistics (docs/physics.md, Determinism).
+    """
+    from agents.store import ResultsStore
+
+    seen: set[tuple[Any, Any, Any]] = set()
+    out: dict[tuple[str, str], int] = {}
+    for path in sorted(Path(folder).rglob("results.csv")):
+        for r in ResultsStore(path).rows:
+            key = (r.get("eval_id"), r.get("finished_at"), r.get("pid"))
+            if key in seen:
+                continue
+            seen.add(key)
+            who = (str(r.get("engine") or ""), str(r.get("machine") or ""))
+            out[who] = out.get(who, 0) + 1
+    return out
+
+
+def provenance_text(counts: dict[tuple[str, str], int]) -> str:
+    """One sentence naming the engines and machines of :func:`bench_provenance`'s counts."""
+    if not counts:
+        return ""
+    parts = []
+    for (engine, machine), n in sorted(counts.items(), key=lambda kv: -kv[1]):
+        parts.append(f"{n} on engine `{engine}`, {machine}" if engine
+                     else f"{n} stored before rows named their engine and machine")
+    return "Simulations: " + "; ".join(parts) + "."
+
+
 def _unresolved(rows: list[dict[str, Any]], keys: tuple[str, ...]) -> tuple[list[str], float]:
     """The comparisons whose paired 95 % interval holds 0, and the median half-width of them all."""
     names, widths = [], []
@@ -84,7 +120,8 @@ def task_section(task_id: str, blob: dict[str, Any] | None, folder: Path | None,
                    f"{', '.join(c['racing'])}); picks re-run on held-out beds {c['held_out']}. Wall time: "
                    f"{span(wall.get('eval_wall_s', 0.0))} of simulation (sum of `eval_wall_s`"
                    + (f"; PPO's training, its simulations included, took {span(wall['ppo_train_s'])}"
-                      if wall.get("ppo_train_s") else "") + ").\n\n")
+                      if wall.get("ppo_train_s") else "") + ")."
+                   + (f" {who}" if (who := provenance_text(bench_provenance(folder))) else "") + "\n\n")
     text += blob["tables"]["methods"] + "\n"
     if blob["tables"].get("pareto"):
         text += (f"\nPareto front of NSGA-II ({c.get('pareto_budget') or c['budget']} designs; objectives "

@@ -11,11 +11,10 @@ from __future__ import annotations
 
 import argparse
 import math
-import os
-import platform
 import sys
 from pathlib import Path
 
+from ..machine import machine_description
 from ..params import ShakeParams
 from ..presets import get_preset, steps_per_contact
 from .beds import INTRUDER_LATTICE, cached_bed, shaken_standard, standard_preset
@@ -33,20 +32,6 @@ def _mib(b: float) -> str:
 def _sci(x: float) -> str:
     """``x`` to 3 significant digits, exponents written as ``1.72e7``."""
     return f"{x:.3g}".replace("e+0", "e").replace("e+", "e")
-
-
-def machine_description() -> str:
-    """The CPU model (from ``/proc/cpuinfo`` where there is one), the core count and the OS."""
-    model = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as fh:
-            for line in fh:
-                if line.startswith("model name"):
-                    model = line.split(":", 1)[1].strip()
-                    break
-    except OSError:
-        pass
-    return f"{model}, {os.cpu_count()} logical CPUs, {platform.system()} {platform.release()}"
 
 
 def write_markdown(path: Path, figures: list[tuple[str, str]], argv: list[str] | None = None) -> None:

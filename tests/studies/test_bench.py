@@ -4,8 +4,10 @@ from __future__ import annotations
 
 import pytest
 
+import dem
 from agents.store import ResultsStore
 from studies.bench import BenchConfig, main, run
+from studies.task_report import bench_provenance, provenance_text
 
 
 def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
@@ -18,6 +20,8 @@ def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
     assert set(rows) == {("random", "none"), ("random", "halving"), ("no-ring", ""), ("ring", "")}
     held = ResultsStore(tmp_path / "bench" / "held-out" / "results.csv").rows
     assert {int(r["seed"]) for r in held} == {7, 8}  # only held-out beds
+    # every row names the engine and the machine that made it
+    assert {(r["engine"], r["machine"]) for r in held} == {(dem.ENGINE_HASH, dem.machine())}
     for key in [k for k in rows if k[1]]:
         r = rows[key]
         # the pick's held-out runs: those of its body (two picks that build one body share them)
@@ -102,4 +106,20 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     text = docs.read_text()
     assert "\nold\n" not in text and text.endswith("tail\n") and "### GivenBuilding-v0\n\nNot run" in text
     assert "### GivenBuildingRobust-v0\n\nFrom `r`" in text and "learning_curve.png" in text
+    assert f"on engine `{dem.ENGINE_HASH}`, {dem.machine()}" in text
     assert "cannot resolve" in text and _json.loads((tmp_path / "r" / "bench.json").read_text())["wall"]
+
+
+def test_bench_provenance_counts_each_simulation_once_and_names_old_rows(tmp_path):
+    a, b = ResultsStore(tmp_path / "a" / "results.csv"), ResultsStore(tmp_path / "b" / "results.csv")
+    old = {"eval_id": "x", "finished_at": "t0", "pid": 1, "status": "ok"}  # before rows named them
+    new = {"eval_id": "y", "finished_at": "t1", "pid": 2, "status": "ok", "engine": "e1", "machine": "m1"}
+    for row in (old, new, {**new, "eval_id": "z", "engine": "e2", "machine": "m2"}):
+        a.append(dict(row))
+    b.append(dict(new))  # a reference row copied into a second study folder counts once
+    counts = bench_provenance(tmp_path)
+    assert counts == {("", ""): 1, ("e1", "m1"): 1, ("e2", "m2"): 1}
+    text = provenance_text(counts)
+    assert "1 on engine `e1`, m1" in text and "1 on engine `e2`, m2" in text
+    assert "1 stored before rows named their engine and machine" in text
+    assert provenance_text({}) == ""
