@@ -95,7 +95,6 @@ CHECKPOINT_EVERY = 120.0
 """Wall-clock seconds between an evaluation's checkpoints in a study (``checkpoint_dir``)."""
 
 
-
 @functools.cache
 def provenance() -> dict[str, str]:
     """``engine`` and ``machine`` of a results row: which trajectories and which computer made it.
@@ -106,6 +105,7 @@ def provenance() -> dict[str, str]:
     import dem
 
     return {"engine": dem.ENGINE_HASH, "machine": dem.machine()}
+
 
 def evaluate_task(task: dict[str, Any]) -> dict[str, Any]:
     """Run one simulation (worker side) and return its results row.

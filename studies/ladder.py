@@ -480,8 +480,7 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     import warnings
 
     import shake_env
-    from agents.worker import failure_label
-    from dem import ENGINE_HASH, machine
+    from agents.worker import failure_label, provenance
     from shake_env.bed_cache import bed_digest
     from shake_env.bed_store import use_stored
     from shake_env.checkpoint import CheckpointMismatch
@@ -526,8 +525,9 @@ def run_task(task: dict[str, Any]) -> dict[str, Any]:
     row["bed_digest"] = digest
     if ckpt is not None:
         _digest_file(ckpt).unlink(missing_ok=True)
-    row["engine"] = ENGINE_HASH  # the kernels that made the row (beds are cached per engine too)
-    row["machine"] = machine()  # where it ran: says why two rows of one seed started from other grains
+    # the kernels that made the row (beds are cached per engine too) and where it ran: says why two
+    # rows of one seed started from other grains
+    row.update(provenance())
     row["eval_wall_s"] = time.perf_counter() - t0
     return row
 

@@ -26,22 +26,29 @@ MARK_END = "<!-- reference-scores:end -->"
 """The comment of docs/tasks.md before which the generated section ends."""
 
 
+def _unique_rows(folder: Path):
+    """Every results row under ``folder``, rows copied between study folders (the shared references) once."""
+    from agents.store import ResultsStore
+
+    seen: set[tuple[Any, Any, Any]] = set()
+    for path in sorted(Path(folder).rglob("results.csv")):
+        for r in ResultsStore(path).rows:
+            key = (r.get("eval_id"), r.get("finished_at"), r.get("pid"))
+            if key not in seen:
+                seen.add(key)
+                yield r
+
+
 def bench_wall_s(folder: Path) -> dict[str, float]:
     """Wall time a bench folder cost: ``eval_wall_s`` summed over its results files, and PPO training.
 
     Rows copied between study folders (the shared references) count once. PPO's training episodes
     store no per-simulation wall time; ``ppo_train_s`` sums the snapshots' training wall times.
     """
-    from agents.store import ResultsStore
-
-    seen, total = set(), 0.0
-    for path in sorted(Path(folder).rglob("results.csv")):
-        for r in ResultsStore(path).rows:
-            key = (r.get("eval_id"), r.get("finished_at"), r.get("pid"))
-            v = r.get("eval_wall_s")
-            if key in seen or not isinstance(v, int | float) or not math.isfinite(v):
-                continue
-            seen.add(key)
+    total = 0.0
+    for r in _unique_rows(folder):
+        v = r.get("eval_wall_s")
+        if isinstance(v, int | float) and math.isfinite(v):
             total += float(v)
     ppo = sum(json.loads(p.read_text()).get("train_wall_s", 0.0)
               for p in sorted(Path(folder).glob("ppo/snapshots/*.json")))
@@ -55,18 +62,10 @@ def bench_provenance(folder: Path) -> dict[tuple[str, str], int]:
     ``("", "")``. Two engines, or machines whose beds of a seed are other grains, make other samples
     of the same statistics (docs/physics.md, Determinism).
     """
-    from agents.store import ResultsStore
-
-    seen: set[tuple[Any, Any, Any]] = set()
     out: dict[tuple[str, str], int] = {}
-    for path in sorted(Path(folder).rglob("results.csv")):
-        for r in ResultsStore(path).rows:
-            key = (r.get("eval_id"), r.get("finished_at"), r.get("pid"))
-            if key in seen:
-                continue
-            seen.add(key)
-            who = (str(r.get("engine") or ""), str(r.get("machine") or ""))
-            out[who] = out.get(who, 0) + 1
+    for r in _unique_rows(folder):
+        who = (str(r.get("engine") or ""), str(r.get("machine") or ""))
+        out[who] = out.get(who, 0) + 1
     return out
 
 
@@ -120,8 +119,9 @@ def task_section(task_id: str, blob: dict[str, Any] | None, folder: Path | None,
                    f"{', '.join(c['racing'])}); picks re-run on held-out beds {c['held_out']}. Wall time: "
                    f"{span(wall.get('eval_wall_s', 0.0))} of simulation (sum of `eval_wall_s`"
                    + (f"; PPO's training, its simulations included, took {span(wall['ppo_train_s'])}"
-                      if wall.get("ppo_train_s") else "") + ")."
-                   + (f" {who}" if (who := provenance_text(bench_provenance(folder))) else "") + "\n\n")
+                      if wall.get("ppo_train_s") else "") + ").")
+    who = provenance_text(bench_provenance(folder))
+    text += (f" {who}" if who else "") + "\n\n"
     text += blob["tables"]["methods"] + "\n"
     if blob["tables"].get("pareto"):
         text += (f"\nPareto front of NSGA-II ({c.get('pareto_budget') or c['budget']} designs; objectives "
