@@ -35,6 +35,9 @@ def _body_hash(design) -> str:
         h.update(str(arr.shape).encode())
         h.update(np.ascontiguousarray(arr).tobytes())
     h.update(json.dumps(list(body.segment_names)).encode())
+    embedment = getattr(design, "embedment_mm", 0.0)
+    if embedment:  # the same body set into the bed is another simulation
+        h.update(f"embedment_mm={float(embedment)!r}".encode())
     return "b" + h.hexdigest()[:16]
 
 
@@ -65,10 +68,13 @@ def sim_key(design: Any, scenario: Any, preset: Any) -> str | None:
 
 def design_from_row(row: Mapping[str, Any]):
     """The :class:`shake_env.Design` of a results row's ``design_<field>`` columns (None if incomplete)."""
-    from shake_env.design import Design
+    from shake_env.design import FOUNDATION_FIELDS, Design
 
     names = [f.name for f in dataclasses.fields(Design)]
     values = {n: row.get(f"design_{n}") for n in names}
+    for n in FOUNDATION_FIELDS:  # optional: rows store them only when set
+        if values[n] is None or (isinstance(values[n], float) and np.isnan(values[n])):
+            values.pop(n)
     if any(v is None for v in values.values()):
         return None
     try:

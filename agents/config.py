@@ -5,7 +5,6 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -224,6 +223,7 @@ def check_study_folder(out: Path, identity: dict[str, Any]) -> None:
                     f"{out} holds a study with {key}={old[key]!r}, not {value!r}; "
                     "use another --out folder, or the same settings to resume it")
         return
-    tmp = path.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(identity, indent=1, sort_keys=True))
-    os.replace(tmp, path)
+    from dem.files import atomic_write  # a temporary file of its own: two writers never share one
+
+    text = json.dumps(identity, indent=1, sort_keys=True)
+    atomic_write(path, lambda fh: fh.write(text.encode()))

@@ -34,6 +34,7 @@ from typing import Any
 import numpy as np
 
 from .config import StudyConfig, check_study_folder, package_version
+from .folder_lock import FolderLock
 from .pool import limit_threads
 from .scoring import Candidate, StudyResult
 from .store import ResultsStore
@@ -305,8 +306,16 @@ def train(config: TrainConfig):
     Resumable: a checkpoint (``<out>/checkpoint.zip``, plus SAC's replay buffer) is written
     after every rollout; running the same command again loads it and trains only the
     remaining ``total_timesteps - model.num_timesteps`` steps. A folder trained with other
-    settings (``TRAIN_IDENTITY``) is refused.
+    settings (``TRAIN_IDENTITY``) is refused. The folder is locked while it trains
+    (:class:`~agents.folder_lock.FolderLock`): a second trainer on it gets
+    :class:`~agents.folder_lock.FolderBusy` before it writes anything.
     """
+    with FolderLock(config.out_dir):
+        return _train(config)
+
+
+def _train(config: TrainConfig):
+    """:func:`train` inside the folder's lock."""
     from stable_baselines3 import PPO, SAC
     from stable_baselines3.common.logger import configure
 

@@ -49,7 +49,8 @@ class ResultsStore:
 
     Each row is written with one ``write`` call, flushed and fsync'ed before :meth:`append`
     returns, so a Ctrl-C or kill leaves every finished evaluation on disk. A torn last line
-    (a crash inside the write itself) is skipped when reading. Only the driver process writes.
+    (a crash inside the write itself) is skipped when reading. Only the driver process writes
+    (it holds the folder's lock, :mod:`agents.folder_lock`).
 
     Args:
         path: the CSV file (created with its folder when missing).
@@ -89,15 +90,15 @@ class ResultsStore:
             self._rewrite(self._header)
 
     def _rewrite(self, header: list[str]) -> None:
-        tmp = self.path.with_suffix(self.path.suffix + ".tmp")
-        with open(tmp, "w", newline="") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            for row in self._rows:
-                w.writerow([_format(row.get(h)) for h in header])
-            fh.flush()
-            os.fsync(fh.fileno())
-        os.replace(tmp, self.path)
+        """Write the whole file with ``header``, atomically and durably (its own temporary file, renamed)."""
+        from dem.files import atomic_write  # the engine's package: imported only when a file is rewritten
+
+        buf = io.StringIO()
+        w = csv.writer(buf)
+        w.writerow(header)
+        for row in self._rows:
+            w.writerow([_format(row.get(h)) for h in header])
+        atomic_write(self.path, lambda fh: fh.write(buf.getvalue().encode()), durable=True)
         self._header = header
 
     @property

@@ -10,6 +10,7 @@ import numpy as np
 
 from .config import DEFAULT_TASK, StudyConfig, check_study_folder
 from .evaluator import Evaluator
+from .folder_lock import FolderLock
 from .pool import EvalPool
 from .racing import Race
 from .report import finish_study
@@ -63,15 +64,32 @@ def reference_candidates() -> list[Candidate]:
 class Study:
     """A study folder with its results file and evaluator; use as a context manager.
 
+    The folder is locked (:class:`~agents.folder_lock.FolderLock`) from construction until the
+    ``with`` block ends: a second driver on it, in another process, gets
+    :class:`~agents.folder_lock.FolderBusy` before it writes anything. A ``Study`` not used as
+    a context manager holds its folder until the process ends.
+
     Args:
         config: the study.
         client: an optional ``dask.distributed.Client`` to evaluate on.
         identity: extra fields that must match on resume (besides :data:`RESUME_KEYS`).
+
+    Raises:
+        FolderBusy: another process is writing to ``config.out_dir``.
     """
 
     def __init__(self, config: StudyConfig, client=None, identity: dict[str, Any] | None = None):
         self.config = config
         self.out = config.out_dir
+        self._lock = FolderLock(self.out).acquire()  # first: a refused driver writes nothing
+        try:
+            self._open(config, client, identity)
+        except BaseException:
+            self._lock.release()
+            raise
+
+    def _open(self, config: StudyConfig, client, identity: dict[str, Any] | None) -> None:
+        """Check or write ``study.json``, load the results file, make the evaluator (folder locked)."""
         check_study_folder(self.out, {**config.resume_dict(), **(identity or {})})
         self.store = ResultsStore(self.out / "results.csv")
         n_ref = 2 if config.references else 0
@@ -87,13 +105,16 @@ class Study:
 
             warnings.warn(f"racing='wilcoxon' with {len(config.bed_seeds)} beds cannot stop a design before "
                           "its last bed (the exact test needs 4 beds for p < 0.1): use >= 5 beds or "
-                          "racing='halving'", stacklevel=2)
+                          "racing='halving'", stacklevel=3)  # the caller of Study()
 
     def __enter__(self) -> Study:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
-        self.evaluator.close(cancel=exc_type is not None)
+        try:
+            self.evaluator.close(cancel=exc_type is not None)
+        finally:
+            self._lock.release()
 
     def evaluate_references(self) -> list[Score]:
         """Evaluate No-ring and Ring on the study's bed seeds (when ``config.references``)."""

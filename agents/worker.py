@@ -33,7 +33,8 @@ def _flatten(d: dict[str, Any], prefix: str = "") -> dict[str, Any]:
 def design_fields(design: Any) -> dict[str, Any]:
     """``design_<field>`` entries of a Design dataclass (as in ``Result.to_dict()``)."""
     if dataclasses.is_dataclass(design):
-        return {f"design_{k}": v for k, v in _flatten(dataclasses.asdict(design)).items()}
+        fields = design.stored_fields() if hasattr(design, "stored_fields") else dataclasses.asdict(design)
+        return {f"design_{k}": v for k, v in _flatten(fields).items()}
     return {"design": repr(design)}
 
 

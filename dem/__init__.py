@@ -11,6 +11,7 @@ Public API (everything else is internal):
 - bodies: :class:`RigidBody`, :func:`rectangle_body`, :func:`lattice_rectangle`;
 - preparation: :func:`deposit`, :func:`settle`, :func:`prepare_bed`, :func:`place_body`,
   :func:`release_and_settle`, :func:`resettle`, :func:`glue_floor_layer` (a rough floor);
+  module :mod:`dem.excavate` (a body set into the bed, the bed re-settled around it);
 - observables: module :mod:`dem.observe`; math that gives the same bits on every CPU:
   module :mod:`dem.libm`; snapshots: :func:`save_snapshot`,
   :func:`load_snapshot`; files written whole or not at all: :func:`atomic_write`, :func:`default_file_mode`;
@@ -19,7 +20,7 @@ Public API (everything else is internal):
 - errors: :class:`SimulationUnstable`, :class:`SettlingTimeout`, :class:`SnapshotMismatch`.
 """
 
-from . import libm, observe
+from . import excavate, libm, observe
 from .body import RigidBody, lattice_rectangle, rectangle_body
 from .errors import DemError, SettlingTimeout, SimulationUnstable, SnapshotMismatch
 from .files import atomic_write, default_file_mode
@@ -126,7 +127,8 @@ __all__ = [
     "DemError", "DisplacementSeries", "atomic_write", "default_file_mode",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
-    "deposit", "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",
+    "deposit", "excavate",
+    "gamma_for_restitution", "get_preset", "glue_floor_layer", "lattice_rectangle", "libm",
     "load_snapshot", "machine", "machine_description",
     "make_preset", "observe", "params_hash", "place_body", "prepare_bed", "read_snapshot_meta",
     "reduced_mass", "rectangle_body", "release_and_settle", "resettle", "rescale_damping", "restitution",

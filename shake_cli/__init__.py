@@ -51,8 +51,14 @@ def main(argv: list[str] | None = None) -> int:
     if not getattr(args, "func", None):
         parser.print_help()
         return 2
+    from agents.folder_lock import FolderBusy  # the lowest layer with results folders
+
     try:
         return int(args.func(args) or 0)
+    except FolderBusy as exc:  # another driver writes to this folder: say who, write nothing
+        print(f"shake-env: {exc.folder} is in use by {exc.holder_text}; wait for it or use another --out",
+              file=sys.stderr)
+        return 2
     except ValueError as exc:  # bad input (a preset, scenario, design, file): say so, no traceback
         if os.environ.get("SHAKE_ENV_DEBUG"):
             raise

@@ -4,7 +4,9 @@
 stored at once; Ctrl-C loses only those in flight); ``shake-env fidelity report`` writes the
 tables (``report.md``, ``summary.json``) and figures from what has finished so far, saying
 which evaluations ran and which did not; ``shake-env fidelity digest`` gives rows stored
-without a bed digest one (:func:`studies.ladder.backfill_bed_digests`).
+without a bed digest one (:func:`studies.ladder.backfill_bed_digests`). ``run`` and ``digest``
+lock the folder while they write (:mod:`agents.folder_lock`): a second one on the same ``--out``
+stops at once, exit status 2, with one line naming the process that holds it.
 """
 
 from __future__ import annotations
@@ -122,7 +124,18 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the ladder or write its report."""
+    """Run the ladder or write its report; a folder another process writes to ends it with one line."""
+    from agents.folder_lock import FolderBusy
+
+    try:
+        return _run(args)
+    except FolderBusy as exc:  # another `run` or `digest` writes to --out: say who, write nothing
+        print(f"shake-env fidelity {args.action}: {exc.folder} is in use by {exc.holder_text}; "
+              "wait for it or use another --out", file=sys.stderr)
+        return 2
+
+
+def _run(args: argparse.Namespace) -> int:
     from studies import ladder
 
     if args.action == "peer":

@@ -4,7 +4,9 @@
 task, its scenario distribution (one draw per bed seed, common to every design).
 
 Every finished simulation is appended at once to ``<out>/results.csv``; running the same
-command again resumes the study and skips what is done. At the end it prints the best designs
+command again resumes the study and skips what is done. While a study runs its folder is locked
+(:mod:`agents.folder_lock`): a second one on the same ``--out`` stops at once, exit status 2, with
+one line naming the process that holds it. At the end it prints the best designs
 next to No-ring and Ring (same scenario, same bed seeds) and writes ``summary.md``,
 ``best.json``, ``trace.png`` and ``pareto.png`` in the study folder.
 """
@@ -15,6 +17,7 @@ import argparse
 import sys
 
 from agents.config import seed_list
+from agents.folder_lock import FolderBusy
 from shake_env.evaluate import DEFAULT_PRESET
 
 
@@ -89,6 +92,10 @@ def run(args: argparse.Namespace) -> int:
                              top=args.top, references=not args.no_references, plots=not args.no_plots,
                              rerun_best=args.rerun_best, progress=not args.no_progress)
         result = run_study(config)
+    except FolderBusy as exc:  # another driver writes to --out: say who, write nothing
+        print(f"shake-env optimize: {exc.folder} is in use by {exc.holder_text}; "
+              "wait for it or use another --out", file=sys.stderr)
+        return 2
     except ValueError as exc:
         print(f"shake-env optimize: {exc}", file=sys.stderr)
         return 2

@@ -2,12 +2,15 @@
 
 ``shake-env screen run`` runs or resumes the Morris design (each finished evaluation is stored
 at once; Ctrl-C loses only the one in flight); ``shake-env screen report`` writes
-``report.md`` and the mu*-sigma figures from whatever has finished.
+``report.md`` and the mu*-sigma figures from whatever has finished. ``run`` locks its folder
+(:mod:`agents.folder_lock`): a second one on the same ``--out`` stops at once, exit status 2, with
+one line naming the process that holds it.
 """
 
 from __future__ import annotations
 
 import argparse
+import sys
 from pathlib import Path
 
 from ._common import parse_seeds, positive_int
@@ -41,15 +44,21 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 
 def run(args: argparse.Namespace) -> int:
-    """Run the chosen action."""
+    """Run the chosen action; a folder another process writes to ends ``run`` with one line."""
+    from agents.folder_lock import FolderBusy
     from studies import screen
 
     if args.action == "report":
         print(f"wrote {screen.report(args.out)}")
         return 0
-    counts = screen.run_screen(args.out, trajectories=args.trajectories, seeds=args.seeds,
-                               workers=args.workers, cache_dir=args.cache_dir,
-                               progress=not args.no_progress, max_trajectories=args.max_trajectories)
+    try:
+        counts = screen.run_screen(args.out, trajectories=args.trajectories, seeds=args.seeds,
+                                   workers=args.workers, cache_dir=args.cache_dir,
+                                   progress=not args.no_progress, max_trajectories=args.max_trajectories)
+    except FolderBusy as exc:  # another screen writes to --out: say who, write nothing
+        print(f"shake-env screen run: {exc.folder} is in use by {exc.holder_text}; "
+              "wait for it or use another --out", file=sys.stderr)
+        return 2
     print(f"{counts['planned']} evaluations planned, {counts['skipped']} already stored, "
           f"{counts['ok']} ran now, {counts['failed']} failed; results in {args.out / 'results.csv'}")
     return 0

@@ -16,10 +16,11 @@ from __future__ import annotations
 from dem import PRESETS, DemError, SettlingTimeout, SimulationUnstable, get_preset
 
 from . import tasks as _tasks
-from .design import ActionSpace, Design, GivenBuildingSpace
+from .design import Design
 from .evaluate import AREAL_DENSITY_RATIO, DEFAULT_PRESET, TOPPLE_DEG, Recorder, Result, evaluate
 from .reward import RewardConfig
 from .scenarios import SCENARIOS, Scenario, get_scenario
+from .spaces import ActionSpace, GivenBuildingSpace
 from .tasks import TASKS
 from .version import __version__
 

@@ -155,7 +155,7 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, 
         "preset": preset.name, "params_hash": dem.params_hash(preset.contact, preset.bed, preset.solver),
         "preset_settings": settings,
         "sample_rate": float(sample_rate), "topple_deg": None if topple_deg is None else float(topple_deg),
-        "reward": dataclasses.asdict(reward), "ENGINE_HASH": dem.ENGINE_HASH, "version": __version__,
+        "reward": reward.to_dict(), "ENGINE_HASH": dem.ENGINE_HASH, "version": __version__,
     })
 
 
@@ -189,8 +189,13 @@ def check_inputs(path: str | os.PathLike, saved: dict[str, Any], wanted: dict[st
         f"resumed by this call: delete it to start over, or pass another checkpoint path")
 
 
+OPTIONAL_STATE_KEYS = ("embedding", "base_at_shake")
+"""Bookkeeping kept only where present: an embedded design's excavation record (``shake_env.embed``)."""
+
+
 def _keys(state: dict[str, Any]) -> tuple[str, ...]:
-    return RELEASE_STATE_KEYS if phase(state) == RELEASE else STATE_KEYS
+    keys = RELEASE_STATE_KEYS if phase(state) == RELEASE else STATE_KEYS
+    return keys + tuple(k for k in OPTIONAL_STATE_KEYS if k in state)
 
 
 def write(path: str | os.PathLike, sim: dem.Simulation, inputs: dict[str, Any], state: dict[str, Any],

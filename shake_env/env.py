@@ -12,12 +12,20 @@ import numpy as np
 import dem
 
 from . import bed_cache
-from .design import ActionSpace, Design, GivenBuildingSpace, default_aspect_ratio_range
+from .design import Design
 from .evaluate import DEFAULT_PRESET, TOPPLE_DEG, Result, resolve_preset, run_evaluation
 from .params_check import check_number
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
-from .spaces import CONTEXT_FEATURES, action_space, context_vector, observation_space
+from .spaces import (
+    CONTEXT_FEATURES,
+    ActionSpace,
+    GivenBuildingSpace,
+    action_space,
+    context_vector,
+    make_mapping,
+    observation_space,
+)
 
 
 @dataclass(frozen=True)
@@ -32,11 +40,6 @@ class Timing:
     """
 
     wall_time_s: float = field(compare=False)
-
-
-ACTION_SPACE_KINDS = ("full", "given-building")
-"""Values of ``FoundationDesignEnv(action_space_kind=...)``: :class:`ActionSpace` and
-:class:`GivenBuildingSpace`."""
 
 
 class FoundationDesignEnv(gym.Env):
@@ -56,7 +59,7 @@ class FoundationDesignEnv(gym.Env):
     ## Action Space
 
     ``Box(-1, 1, (k,), float32)`` mapped affinely to a :class:`shake_env.Design`
-    (:class:`shake_env.design.ActionSpace`); every action is a buildable body (legs never
+    (:class:`shake_env.spaces.ActionSpace`); every action is a buildable body (legs never
     overlap or stick out):
 
     | Num | Action         | Default range   | Unit |
@@ -71,7 +74,7 @@ class FoundationDesignEnv(gym.Env):
 
     With ``action_space_kind="given-building"`` the building is fixed (the study's 40 x 40 mm
     body, 41 x 41 particles, the No-ring's mass) and the action is the legs under it only
-    (:class:`shake_env.design.GivenBuildingSpace`); the aspect ratio follows from the legs:
+    (:class:`shake_env.spaces.GivenBuildingSpace`); the aspect ratio follows from the legs:
 
     | Num | Action         | Default range         | Unit |
     |-----|----------------|-----------------------|------|
@@ -145,8 +148,8 @@ class FoundationDesignEnv(gym.Env):
     - ``preset``: a name of :data:`dem.PRESETS` (default "fast-dt25", :data:`shake_env.DEFAULT_PRESET`:
       ``fast`` at twice its time step, checked against it on the fidelity ladder) or a
       :class:`dem.Preset`.
-    - ``action_space_kind``: "full" (default: :class:`shake_env.design.ActionSpace`) or
-      "given-building" (:class:`shake_env.design.GivenBuildingSpace`: the building fixed, the
+    - ``action_space_kind``: "full" (default: :class:`shake_env.spaces.ActionSpace`) or
+      "given-building" (:class:`shake_env.spaces.GivenBuildingSpace`: the building fixed, the
       legs the action; ``aspect_ratio_range`` is then refused, and the given building's aspect
       ratios must lie in the preset's range).
     - ``n_legs``: fix the number of legs (2-4) or None for a binned action dimension.
@@ -154,7 +157,7 @@ class FoundationDesignEnv(gym.Env):
       ``leg_inset_range_mm``: the design ranges (checked so every action is valid;
       ``leg_height_range_mm=None`` is (0, 10) mm for "full", (1, 10) mm for "given-building");
       ``aspect_ratio_range=None`` takes the preset's default
-      (:data:`shake_env.design.PRESET_ASPECT_RATIO`: the range its box holds without the side
+      (:data:`shake_env.spaces.PRESET_ASPECT_RATIO`: the range its box holds without the side
       walls deciding outcomes, measured on the fidelity ladder).
     - ``topple_deg``: the toppling angle, degrees in (0, 90], or None (see Rewards).
     - ``bed_seeds``: an int n (pool ``0..n-1``) or a sequence of bed seeds.
@@ -218,7 +221,8 @@ class FoundationDesignEnv(gym.Env):
                  rerun_target: str | None = None, progress: bool = False,
                  on_unstable: str = "raise", unstable_reward: float = -10.0,
                  topple_deg: float | None = TOPPLE_DEG, checkpoint: str | None = None,
-                 checkpoint_every: float | None = None, action_space_kind: str = "full"):
+                 checkpoint_every: float | None = None, action_space_kind: str = "full",
+                 w_excavation: float = 0.0):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode = {render_mode!r}; allowed: None, "
                              f"{', '.join(self.metadata['render_modes'])}")
@@ -243,34 +247,14 @@ class FoundationDesignEnv(gym.Env):
         self.bed_seeds = [int(s) for s in bed_seeds]
         if not self.bed_seeds or min(self.bed_seeds) < 0:
             raise ValueError(f"bed_seeds must be a non-empty list of integers >= 0, got {self.bed_seeds}")
-        if action_space_kind not in ACTION_SPACE_KINDS:
-            raise ValueError(f"action_space_kind = {action_space_kind!r}; allowed: "
-                             f"{', '.join(map(repr, ACTION_SPACE_KINDS))}")
         self.action_space_kind = action_space_kind
-        preset_ar = default_aspect_ratio_range(self.preset.name)
-        self.mapping: ActionSpace | GivenBuildingSpace
-        legs = {"leg_width_mm": tuple(leg_width_range_mm), "leg_inset_mm": tuple(leg_inset_range_mm),
-                "n_legs": n_legs, "width_mm": width_mm}
-        if action_space_kind == "full":
-            self.mapping = ActionSpace(
-                aspect_ratio=tuple(preset_ar if aspect_ratio_range is None else aspect_ratio_range),
-                leg_height_mm=tuple((0.0, 10.0) if leg_height_range_mm is None else leg_height_range_mm),
-                **legs)
-        else:
-            if aspect_ratio_range is not None:
-                raise ValueError("aspect_ratio_range is not an argument of action_space_kind="
-                                 "'given-building': the building is fixed and its aspect ratio "
-                                 "follows from the legs")
-            self.mapping = GivenBuildingSpace(
-                leg_height_mm=tuple((1.0, 10.0) if leg_height_range_mm is None else leg_height_range_mm),
-                **legs)
-            lo, hi = self.mapping.aspect_ratio_range
-            if lo < preset_ar[0] - 1e-9 or hi > preset_ar[1] + 1e-9:
-                raise ValueError(f"the given building's aspect ratios [{lo:g}, {hi:g}] leave the preset "
-                                 f"{self.preset.name!r}'s range [{preset_ar[0]:g}, {preset_ar[1]:g}] "
-                                 "(PRESET_ASPECT_RATIO); lower leg_height_range_mm")
+        self.mapping: ActionSpace | GivenBuildingSpace = make_mapping(
+            action_space_kind, self.preset.name, aspect_ratio_range=aspect_ratio_range,
+            leg_height_range_mm=leg_height_range_mm, leg_width_range_mm=leg_width_range_mm,
+            leg_inset_range_mm=leg_inset_range_mm, n_legs=n_legs, width_mm=width_mm)
         self.reward_config = RewardConfig(w_tilt=w_tilt, w_sink=w_sink, w_material=w_material,
-                                          theta_ref_deg=theta_ref_deg, h_ref_mm=h_ref_mm, n_ref=n_ref)
+                                          theta_ref_deg=theta_ref_deg, h_ref_mm=h_ref_mm, n_ref=n_ref,
+                                          w_excavation=w_excavation)
         self.reward_mode = reward_mode
         self.sample_rate = sample_rate
         self.cache_dir = cache_dir

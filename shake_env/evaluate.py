@@ -40,7 +40,7 @@ import numpy as np
 import dem
 from dem import observe as ob
 
-from . import bed_cache, rectification
+from . import bed_cache, embed, rectification
 from . import checkpoint as ckpt
 from .design import Design
 from .params_check import check_number
@@ -133,6 +133,8 @@ class Result:
         out["seed"] = int(self.seed)
         out["preset"] = self.preset
         out["version"] = __version__
+        if self.design.is_embedded:  # which excavation protocol set it into the bed (dem.excavate)
+            out["excavation"] = dem.excavate.EXCAVATION_HASH
         return out
 
 
@@ -388,6 +390,10 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     margin = 4.0 * p.bed.r_max
     if body.width() + margin > p.bed.box_width:
         max_w = (p.bed.box_width - margin) * 1e3 - design.pitch_mm
+        if design.has_footing:
+            raise ValueError(f"footing_width_mm = {design.footing_width_mm:g} does not fit the {p.name} "
+                             f"preset's {p.bed.box_width * 1e3:g} mm box; allowed range "
+                             f"[{design.width_mm:g}, {max_w:g}] mm")
         raise ValueError(f"width_mm = {design.width_mm:g} does not fit the {p.name} preset's "
                          f"{p.bed.box_width * 1e3:g} mm box; allowed range (0, {max_w:g}] mm")
     motion = sc.wall_motion(p)
@@ -397,17 +403,23 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     if checkpoint is not None:  # resume from it if it is there (refused if it is another evaluation's)
         ckpt.every_seconds(checkpoint_every)
         inputs = ckpt.inputs(design, sc, seed, p, sample_rate, topple_deg, reward)
+        if design.is_embedded:  # the excavation's code is part of an embedded run's identity
+            inputs["EXCAVATION_HASH"] = dem.excavate.EXCAVATION_HASH
         saved = ckpt.read(checkpoint, p, inputs)
     shaken = saved is not None and saved.phase == ckpt.SHAKE  # resumed in the shaking
     sim = None
     shake_step = None
     toppled_at: list[float] = []
+    embedding: embed.Embedding | None = None
     try:
         if not shaken:
             if saved is None:
                 sim = bed_cache.load_bed(p, seed, cache_dir, progress=progress)
                 mass, rho_eff = body_mass(sim, body, sc.density_ratio)
-                dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
+                if design.is_embedded:  # set into the bed, the bed re-settled around it (dem.excavate)
+                    sim, embedding = embed.embed(sim, design, body, mass, p, progress=progress)
+                else:
+                    dem.place_body(sim, body, 0.5 * p.bed.box_width, mass, gap=p.drop_gap)
                 sim.reset_max_overlap()  # the bed's own deposition is not this evaluation's
                 z_placed = float(ob.reference_point(sim)[1])
                 release_step0 = sim.step
@@ -416,6 +428,8 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
                 mass, rho_eff, z_placed = st["mass"], st["rho_eff"], st["z_placed"]
                 release_step0 = st["release_step0"]
                 wall0 -= st["wall_time_s"]
+                if "embedding" in st:
+                    embedding = embed.Embedding.from_state(st["embedding"])
             if recorder is not None:
                 recorder.start(sim, {"design": design, "scenario": sc, "seed": seed, "preset": p,
                                      "segments": body.segment_names, "phase": "release",
@@ -425,6 +439,8 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
             else:
                 rel_state = {"phase": ckpt.RELEASE, "release_step0": release_step0, "z_placed": z_placed,
                              "mass": float(mass), "rho_eff": float(rho_eff)}
+                if embedding is not None:
+                    rel_state["embedding"] = embedding.to_state()
                 rel = ckpt.Writer(checkpoint, checkpoint_every, inputs, rel_state,
                                   {"t": [], "h": [], "theta": []}, {}, wall0)
                 with rel.catch_signals(sim):
@@ -434,9 +450,13 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
             release_sink = z_placed - float(ob.reference_point(sim)[1])
             ts, hs, ths = [0.0], [0.0], [ob.tilt(sim)]
             shake_step = sim.step
+            base_at_shake = embed.base_height(sim, design)
         else:  # resume the shaking where the checkpoint left it
             sim, st = saved.sim, saved.state
             mass, rho_eff, z_placed = st["mass"], st["rho_eff"], st["z_placed"]
+            if "embedding" in st:
+                embedding = embed.Embedding.from_state(st["embedding"])
+                base_at_shake = float(st["base_at_shake"])
             release_time, release_sink, shake_step = st["release_time"], st["release_sink"], st["shake_step"]
             ts, hs, ths = saved.series["t"], saved.series["h"], saved.series["theta"]
             toppled_at.extend(st["toppled_at"])
@@ -476,7 +496,9 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
             writer = ckpt.Writer(checkpoint, checkpoint_every, inputs,
                                  {"shake_step": shake_step, "release_time": float(release_time),
                                   "release_sink": release_sink, "z_placed": z_placed, "mass": float(mass),
-                                  "rho_eff": float(rho_eff), "toppled_at": toppled_at},
+                                  "rho_eff": float(rho_eff), "toppled_at": toppled_at,
+                                  **({} if embedding is None else {"embedding": embedding.to_state(),
+                                                                   "base_at_shake": base_at_shake})},
                                  {"t": ts, "h": hs, "theta": ths}, rot, wall0)
             at.append((writer.steps(n_left, at), writer))
         with writer.catch_signals(sim) if writer is not None else contextlib.nullcontext():
@@ -527,6 +549,10 @@ def run_evaluation(design: Design, scenario: Scenario | str = "study-gamma-1.0",
     }
     if toppled_at:
         metrics["topple_time_s"] = float(toppled_at[0])
+    if embedding is not None:  # only for embedded designs (like topple_time_s for toppled ones)
+        metrics.update(embedding.metrics())
+        metrics["embedment_depth_mm"] = (embedding.surface_z - base_at_shake) * 1e3
+        metrics["excavated_area_mm2"] = design.excavated_area_mm2
     rotation = {k: np.asarray(v) for k, v in rot.items()}
     if rotation:
         rect = rectification.measure(rotation["t"], rotation["theta_deg"], sc.frequency, sc.ramp(p))

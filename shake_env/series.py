@@ -18,6 +18,8 @@ from typing import Any
 
 import numpy as np
 
+from .design import FOUNDATION_FIELDS
+
 SERIES_KEYS = ("t", "h_mm", "theta_deg")
 """Arrays of a time-series file."""
 
@@ -31,13 +33,21 @@ def norm_value(v: Any) -> str:
     return str(v)
 
 
+def _unset(v: Any) -> bool:
+    return v is None or v == "" or (isinstance(v, float) and v != v)
+
+
 def series_id(row: Mapping[str, Any]) -> str:
     """Stable id of one evaluation from its table row (or ``Result.to_dict()``).
 
     A hash of the ``design_*`` fields, ``scenario``, ``seed`` and ``preset`` (numbers
     normalised to 12 significant digits, so a row read back from CSV gives the same id).
     """
-    keys = sorted(k for k in row.keys() if str(k).startswith("design_") and k != "design_label")
+    # the foundation fields enter only when set (shake_env.design.FOUNDATION_FIELDS): a row of a
+    # results file that also holds embedded designs reads them back empty for the others
+    unset = {f"design_{f}" for f in FOUNDATION_FIELDS if _unset(row.get(f"design_{f}"))}
+    keys = sorted(k for k in row.keys() if str(k).startswith("design_") and k != "design_label"
+                  and k not in unset)
     keys += ["scenario", "seed", "preset"]
     missing = [k for k in ("scenario", "seed", "preset") if k not in row]
     if missing:

@@ -40,6 +40,9 @@ from typing import Any
 import gymnasium as gym
 import numpy as np
 
+from .evaluate import DEFAULT_PRESET
+from .spaces import MAPPING_ARGS, make_mapping
+
 ENTRY_POINT = "shake_env.env:FoundationDesignEnv"
 NAMESPACE = "shake_env"
 
@@ -98,7 +101,7 @@ def register() -> None:
 # --------------------------------------------------------------------------------------------
 # the tasks as the study machinery sees them (agents.config.StudyConfig.task)
 # --------------------------------------------------------------------------------------------
-REWARD_KWARGS = ("w_tilt", "w_sink", "w_material", "theta_ref_deg", "h_ref_mm", "n_ref")
+REWARD_KWARGS = ("w_tilt", "w_sink", "w_material", "theta_ref_deg", "h_ref_mm", "n_ref", "w_excavation")
 """The :class:`shake_env.env.FoundationDesignEnv` arguments that make its :class:`RewardConfig`."""
 
 
@@ -134,16 +137,14 @@ def task_reward(task: str | Task):
 
 
 def task_mapping(task: str | Task, preset: str | None = None):
-    """The action mapping of a task's env under ``preset``: ``env.mapping``.
+    """The action mapping of a task's env under ``preset`` (default the default preset): ``env.mapping``.
 
     An ``ActionSpace`` for ``action_space_kind="full"``, a ``GivenBuildingSpace`` for
-    "given-building". Built by constructing the env with the task's kwargs and ``preset`` (no bed is loaded).
+    "given-building": :func:`shake_env.spaces.make_mapping` of the task's kwargs, as the env builds it.
     """
-    from .env import FoundationDesignEnv
-    from .evaluate import DEFAULT_PRESET
-
-    kw = {k: v for k, v in get_task(task).kwargs.items() if k not in ("scenario", *REWARD_KWARGS)}
-    return FoundationDesignEnv(preset=preset or DEFAULT_PRESET, **kw).mapping
+    kw = {k: v for k, v in get_task(task).kwargs.items() if k in MAPPING_ARGS}
+    kind = kw.pop("action_space_kind", "full")
+    return make_mapping(kind, preset or DEFAULT_PRESET, **kw)
 
 
 def draw_scenario(scenarios, seed: int):

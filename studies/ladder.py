@@ -84,7 +84,7 @@ def parametric_designs(n: int = 4, seed: int = 0) -> dict[str, Any]:
     """
     from scipy.stats import qmc
 
-    from shake_env.design import ActionSpace
+    from shake_env.spaces import ActionSpace
 
     space = ActionSpace()
     actions = np.round(qmc.LatinHypercube(d=space.dim, seed=seed).random(n) * 2.0 - 1.0, 2)
@@ -660,44 +660,49 @@ def backfill_bed_digests(out: str | Path, cache_dir=None, run_table: dict[str, R
     ``unverified:<that density>``: equal only for rows of the same run and seed made from one
     bed elsewhere, so those still pair with each other (the Ring and the No-ring of one rung)
     and with nothing else. Rows of runs not in the table are left alone.
+
+    Raises:
+        FolderBusy: another process is writing to ``out`` (:mod:`agents.folder_lock`).
     """
+    from agents.folder_lock import FolderLock
     from agents.store import ResultsStore
     from dem import observe as ob
     from shake_env import bed_cache
 
     table = runs() if run_table is None else run_table
-    store = ResultsStore(Path(out) / "results.csv")
-    todo = [r for r in store.rows if not r.get("bed_digest") and r.get("run") in table]
-    counts = {"verified": 0, "unverified": 0, "skipped": len(store.rows) - len(todo)}
-    here: dict[tuple[str, int], tuple[float, str]] = {}
-    changes: dict[str, dict[str, str]] = {}
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    with FolderLock(out):  # before the results file is read: it is rewritten at the end
+        store = ResultsStore(Path(out) / "results.csv")
+        todo = [r for r in store.rows if not r.get("bed_digest") and r.get("run") in table]
+        counts = {"verified": 0, "unverified": 0, "skipped": len(store.rows) - len(todo)}
+        here: dict[tuple[str, int], tuple[float, str]] = {}
+        changes: dict[str, dict[str, str]] = {}
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=len(todo), desc="bed digests", unit="row")
-    for row in sorted(todo, key=lambda r: (r["run"], int(r["seed"]))):
-        key = (row["run"], int(row["seed"]))
-        if key not in here:
-            preset = table[row["run"]].preset
-            rho = float(ob.effective_density(bed_cache.load_bed(preset, key[1], cache_dir)))
-            here[key] = (rho, bed_cache.bed_digest(preset, key[1], cache_dir))
-        rho, digest = here[key]
-        stored = row.get("bed_effective_density")
-        if stored is not None and float(stored) == rho:
-            changes[row["eval_id"]] = {"bed_digest": digest}
-            counts["verified"] += 1
-        else:
-            mark = "none" if stored is None else repr(float(stored))
-            changes[row["eval_id"]] = {"bed_digest": UNVERIFIED + mark}
-            counts["unverified"] += 1
+            bar = tqdm(total=len(todo), desc="bed digests", unit="row")
+        for row in sorted(todo, key=lambda r: (r["run"], int(r["seed"]))):
+            key = (row["run"], int(row["seed"]))
+            if key not in here:
+                preset = table[row["run"]].preset
+                rho = float(ob.effective_density(bed_cache.load_bed(preset, key[1], cache_dir)))
+                here[key] = (rho, bed_cache.bed_digest(preset, key[1], cache_dir))
+            rho, digest = here[key]
+            stored = row.get("bed_effective_density")
+            if stored is not None and float(stored) == rho:
+                changes[row["eval_id"]] = {"bed_digest": digest}
+                counts["verified"] += 1
+            else:
+                mark = "none" if stored is None else repr(float(stored))
+                changes[row["eval_id"]] = {"bed_digest": UNVERIFIED + mark}
+                counts["unverified"] += 1
+            if bar is not None:
+                bar.update(1)
         if bar is not None:
-            bar.update(1)
-    if bar is not None:
-        bar.close()
-    if changes:
-        store.update(changes)  # one rewrite of the file, not one per row
-    return counts
+            bar.close()
+        if changes:
+            store.update(changes)  # one rewrite of the file, not one per row
+        return counts
 
 
 def row_drive(row: dict[str, Any]) -> tuple[float, float]:
@@ -754,8 +759,10 @@ def _write_manifest(path: Path, run_list, gammas, seeds, designs, stop_tilt_deg)
     man["seeds"] = sorted(set(man["seeds"]) | {int(s) for s in seeds})
     man["designs"].update({k: d.describe() for k, d in designs.items()})
     man["planned"] = sorted(planned)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(man, indent=1))
+    from dem.files import atomic_write
+
+    text = json.dumps(man, indent=1)
+    atomic_write(path, lambda fh: fh.write(text.encode()))  # whole or not at all: a resume reads it
 
 
 def run_ladder(
@@ -784,7 +791,14 @@ def run_ladder(
     once, so an interrupt loses only the evaluations in flight. An evaluation that starts from
     other grains than stored rows of the same bed seed and bed family (another machine's
     deposit, :func:`bed_conflicts`) gets a ``RuntimeWarning`` as soon as it starts.
+
+    ``out`` is locked while this runs (:class:`agents.folder_lock.FolderLock`, re-entrant in
+    one process): a driver in another process on the same folder is refused.
+
+    Raises:
+        FolderBusy: another process is writing to ``out``; nothing was written.
     """
+    from agents.folder_lock import FolderLock
     from agents.pool import EvalPool, WorkerLost
     from agents.store import ResultsStore
 
@@ -795,48 +809,52 @@ def run_ladder(
     out = Path(out)
     designs = design_set() if designs is None else designs
     table = runs() if run_table is None else run_table
-    store = ResultsStore(out / "results.csv")
-    _write_manifest(out / "ladder.json", [table[r] for r in run_names], gammas, seeds, designs, stop_tilt_deg)
-    every = tasks(run_names, gammas, seeds, designs, cache_dir, str(out / "series"), stop_tilt_deg, table,
-                  bed_store)
-    todo = [t for t in every if store.get(t["eval_id"]) is None]
-    n_total = len(every)
-    counts = {"planned": n_total, "skipped": n_total - len(todo), "ok": 0, "failed": 0}
-    bar = None
-    if progress:
-        from tqdm.auto import tqdm
+    with FolderLock(out):  # first: a second driver on the folder is refused before it writes
+        store = ResultsStore(out / "results.csv")
+        _write_manifest(out / "ladder.json", [table[r] for r in run_names], gammas, seeds, designs,
+                        stop_tilt_deg)
+        every = tasks(run_names, gammas, seeds, designs, cache_dir, str(out / "series"), stop_tilt_deg, table,
+                      bed_store)
+        todo = [t for t in every if store.get(t["eval_id"]) is None]
+        n_total = len(every)
+        counts = {"planned": n_total, "skipped": n_total - len(todo), "ok": 0, "failed": 0}
+        bar = None
+        if progress:
+            from tqdm.auto import tqdm
 
-        bar = tqdm(total=n_total, initial=counts["skipped"], desc=desc, unit="eval")
-    warned: set[tuple[str, int]] = set()  # (run, seed) already warned of other grains
-    started = time.time()
-    with EvalPool(workers, scheduler) as pool:
-        pending = [pool.submit(run_task, t) for t in todo]
-        while pending:
-            done, pending = pool.wait_any(pending, timeout=PROGRESS_REFRESH_S if bar is not None else None)
-            if not done:  # still running: check the beds they started from, say how far they are
-                rows = store.rows
-                for f in pending:
-                    t = f.args[0]
-                    side = _digest_file(out / "checkpoints" / f"{t['eval_id'].replace('/', '__')}.ckpt")
-                    if side.exists():
-                        _warn_bed_conflicts(rows, t["eval_id"], t["run"], t["seed"],
-                                            side.read_text().strip(), table, warned)
-                line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending], since=started)
-                if line and bar is not None:
-                    bar.set_postfix_str(f"in flight: {line}")
-            for f in done:
-                try:
-                    row = f.result()
-                except WorkerLost as exc:  # its worker died twice (the pool retried once)
-                    row = lost_task_row(f.args[0], exc)
-                row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
-                _warn_bed_conflicts(store.rows, row["eval_id"], row["run"], row["seed"],
-                                    str(row.get("bed_digest") or ""), table, warned)
-                store.append(row)
-                counts[row["status"]] += 1
-                if bar is not None:
-                    bar.set_postfix_str(f"{row['eval_id']} {row.get('eval_wall_s', 0):.0f}s")
-                    bar.update(1)
-    if bar is not None:
-        bar.close()
-    return counts
+            bar = tqdm(total=n_total, initial=counts["skipped"], desc=desc, unit="eval")
+        warned: set[tuple[str, int]] = set()  # (run, seed) already warned of other grains
+        started = time.time()
+        with EvalPool(workers, scheduler) as pool:
+            pending = [pool.submit(run_task, t) for t in todo]
+            while pending:
+                refresh = PROGRESS_REFRESH_S if bar is not None else None
+                done, pending = pool.wait_any(pending, timeout=refresh)
+                if not done:  # still running: check the beds they started from, say how far they are
+                    rows = store.rows
+                    for f in pending:
+                        t = f.args[0]
+                        side = _digest_file(out / "checkpoints" / f"{t['eval_id'].replace('/', '__')}.ckpt")
+                        if side.exists():
+                            _warn_bed_conflicts(rows, t["eval_id"], t["run"], t["seed"],
+                                                side.read_text().strip(), table, warned)
+                    line = in_flight(out / "checkpoints", [f.args[0]["eval_id"] for f in pending],
+                                     since=started)
+                    if line and bar is not None:
+                        bar.set_postfix_str(f"in flight: {line}")
+                for f in done:
+                    try:
+                        row = f.result()
+                    except WorkerLost as exc:  # its worker died twice (the pool retried once)
+                        row = lost_task_row(f.args[0], exc)
+                    row["finished_at"] = time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())
+                    _warn_bed_conflicts(store.rows, row["eval_id"], row["run"], row["seed"],
+                                        str(row.get("bed_digest") or ""), table, warned)
+                    store.append(row)
+                    counts[row["status"]] += 1
+                    if bar is not None:
+                        bar.set_postfix_str(f"{row['eval_id']} {row.get('eval_wall_s', 0):.0f}s")
+                        bar.update(1)
+        if bar is not None:
+            bar.close()
+        return counts

@@ -181,7 +181,13 @@ def run_screen(out: str | Path = "results/screen", trajectories: int = 10, seeds
     ``trajectories`` fixes the design (the same ``seed`` and number give the same points, so
     a folder always resumes its own design: a mismatch with ``screen.json`` is refused);
     ``max_trajectories`` runs only the first ones now.
+
+    Raises:
+        FolderBusy: another process is writing to ``out`` (:mod:`agents.folder_lock`); nothing
+            was written.
     """
+    import dem
+    from agents.folder_lock import FolderLock
     from shake_env import Design
 
     from .ladder import run_ladder
@@ -190,28 +196,30 @@ def run_screen(out: str | Path = "results/screen", trajectories: int = 10, seeds
     seeds = [int(s) for s in seeds]
     if len(seeds) < 1:
         raise ValueError("seeds: give at least one bed seed")
-    meta = {"trajectories": trajectories, "seed": seed, "num_levels": NUM_LEVELS, "duration_s": duration,
-            "base": base,
-            "factors": [f.__dict__ for f in FACTORS], "designs": list(DESIGNS)}
-    path = out / "screen.json"
-    if path.exists():
-        old = json.loads(path.read_text())
-        old.setdefault("base", "fast-dt25")
-        differs = [k for k in ("trajectories", "seed", "num_levels", "duration_s", "factors", "base")
-                   if old.get(k) != meta[k]]
-        if differs:
-            raise ValueError(f"{path} holds another design ({', '.join(differs)} differ); use another --out")
-        seeds = sorted(set(old.get("seeds", [])) | set(seeds))
-    meta["seeds"] = seeds
-    out.mkdir(parents=True, exist_ok=True)
-    path.write_text(json.dumps(meta, indent=1))
-    table, _ = run_table(trajectories, seed, base, duration)
-    names = list(table)
-    if max_trajectories is not None:
-        names = names[: max_trajectories * (len(FACTORS) + 1)]
-    designs = {d: Design.reference(d) for d in DESIGNS}
-    return run_ladder(names, gammas=(1.0,), seeds=seeds, out=out, workers=workers, cache_dir=cache_dir,
-                      progress=progress, designs=designs, run_table=table, desc="screen")
+    with FolderLock(out):  # before screen.json is read and rewritten; run_ladder takes it again
+        meta = {"trajectories": trajectories, "seed": seed, "num_levels": NUM_LEVELS, "duration_s": duration,
+                "base": base,
+                "factors": [f.__dict__ for f in FACTORS], "designs": list(DESIGNS)}
+        path = out / "screen.json"
+        if path.exists():
+            old = json.loads(path.read_text())
+            old.setdefault("base", "fast-dt25")
+            differs = [k for k in ("trajectories", "seed", "num_levels", "duration_s", "factors", "base")
+                       if old.get(k) != meta[k]]
+            if differs:
+                raise ValueError(f"{path} holds another design ({', '.join(differs)} differ); "
+                                 "use another --out")
+            seeds = sorted(set(old.get("seeds", [])) | set(seeds))
+        meta["seeds"] = seeds
+        text = json.dumps(meta, indent=1)
+        dem.atomic_write(path, lambda fh: fh.write(text.encode()))  # whole or not at all
+        table, _ = run_table(trajectories, seed, base, duration)
+        names = list(table)
+        if max_trajectories is not None:
+            names = names[: max_trajectories * (len(FACTORS) + 1)]
+        designs = {d: Design.reference(d) for d in DESIGNS}
+        return run_ladder(names, gammas=(1.0,), seeds=seeds, out=out, workers=workers, cache_dir=cache_dir,
+                          progress=progress, designs=designs, run_table=table, desc="screen")
 
 
 # ------------------------------------------------------------------------------ analysis

@@ -65,16 +65,16 @@ def test_action_round_trip():
     rng = np.random.default_rng(1)
     for a in rng.uniform(-1, 1, (100, space.dim)).astype(np.float32):
         d = space.to_design(a)
-        a2 = d.to_action(space)
+        a2 = space.to_action(d)
         assert a2.dtype == np.float32 and a2.shape == (space.dim,)
-        d2 = Design.from_action(a2, space)
+        d2 = space.to_design(a2)
         assert d2.n_legs == d.n_legs
         for f in ActionSpace.CONTINUOUS:
             assert getattr(d2, f) == pytest.approx(getattr(d, f), abs=1e-5)
         np.testing.assert_allclose(space.to_action(d2)[:4], a[:4], atol=1e-6)
     for name in Design.REFERENCE_NAMES:
         d = Design.reference(name)
-        back = Design.from_action(d.to_action())
+        back = ActionSpace().to_design(ActionSpace().to_action(d))
         assert back.n_particles == d.n_particles and back.leg_columns() == d.leg_columns()
 
 

@@ -114,7 +114,7 @@ def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
 
     import shake_env
     from agents.study import design_from_action
-    from shake_env.design import PRESET_ASPECT_RATIO, ActionSpace
+    from shake_env.spaces import PRESET_ASPECT_RATIO, ActionSpace
 
     assert inspect.signature(evaluate).parameters["topple_deg"].default == shake_env.TOPPLE_DEG
     env = gym.make("shake_env/FoundationDesign-v0", preset="fast").unwrapped
@@ -140,9 +140,9 @@ def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
     from agents.config import StudyConfig
     from agents.sb3_train import TrainConfig
     from shake_cli import build_parser
-    from shake_env.design import PRESET_ASPECT_RATIO
     from shake_env.env import FoundationDesignEnv
     from shake_env.evaluate import run_evaluation
+    from shake_env.spaces import PRESET_ASPECT_RATIO
     from studies.bench import BenchConfig
 
     default = shake_env.DEFAULT_PRESET

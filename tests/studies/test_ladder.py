@@ -12,7 +12,7 @@ from agents.store import ResultsStore
 from shake_cli import main as cli_main
 from shake_env import Design, Scenario, evaluate
 from shake_env.bed_cache import bed_digest, bed_history
-from shake_env.design import default_aspect_ratio_range
+from shake_env.spaces import ActionSpace, default_aspect_ratio_range
 from studies import ladder, rungs
 from studies import ladder_report as lr
 from studies import ladder_stats as ls
@@ -170,7 +170,7 @@ def test_ladder_runs_and_designs_are_as_documented():
     assert runs["corner"].duration == 8.0 and runs["corner"].preset.bed.box_width == 0.30
     d = ladder.design_set()
     assert len(d) == 8 and set(Design.REFERENCE_NAMES) <= set(d)
-    params = np.array([x.to_action() for k, x in d.items() if k.startswith("lhs")])
+    params = np.array([ActionSpace().to_action(x) for k, x in d.items() if k.startswith("lhs")])
     # Latin hypercube: the four parametric designs fall in four different quarters of every axis
     for col in params[:, :4].T:
         assert len(set(np.floor((col + 1) * 2).clip(0, 3))) == 4
