@@ -1,4 +1,4 @@
-"""agents: design studies on ``shake_env`` (black-box optimisers, racing over beds, SB3 agents).
+"""agents: design searches on ``shake_env`` (black-box optimisers, racing over beds, SB3 agents).
 
 One file per method, each configured by one dataclass (CleanRL style):
 
@@ -11,34 +11,34 @@ One file per method, each configured by one dataclass (CleanRL style):
 The studies of the engine and of the paper built on these (the fidelity ladder, the LAMMPS peer
 check, the campaign and the method comparison) are the package :mod:`studies`.
 
-The shared machinery is one module per concept: the study configuration (:mod:`agents.config`),
+The shared machinery is one module per concept: the search configuration (:mod:`agents.config`),
 the append-only results file (:class:`~agents.store.ResultsStore`), the evaluation pool
 (:class:`~agents.pool.EvalPool`: spawn processes, or any Dask cluster), the worker task
 (:mod:`agents.worker`), candidates and scores (:mod:`agents.scoring`), the evaluator
 (:mod:`agents.evaluator`: one simulation per built body and bed, keyed by :mod:`agents.bodies`)
-and the study driver (:mod:`agents.study`); :mod:`agents.common`
+and the design search (:mod:`agents.search`); :mod:`agents.common`
 re-exports them and documents the results file. Agents only use
 ``shake_env.evaluate`` and ``gym.make``; they never touch the DEM kernels.
 """
 
-from .config import StudyConfig
+from .config import SearchConfig
 from .pool import EvalPool
-from .scoring import StudyResult
+from .scoring import SearchResult
 from .store import ResultsStore
 
 METHODS = ("cma", "tpe", "gp", "nsga2", "random", "grid")
 
 
-def run_study(config: StudyConfig, client=None) -> StudyResult:
-    """Run (or resume) the design study described by ``config`` with its method.
+def run_search(config: SearchConfig, client=None) -> SearchResult:
+    """Run (or resume) the design search described by ``config`` with its method.
 
     Args:
-        config: the study; ``config.method`` is one of :data:`METHODS`.
+        config: the search; ``config.method`` is one of :data:`METHODS`.
         client: an optional ``dask.distributed.Client`` to evaluate on (overrides
             ``config.scheduler`` and ``config.workers``).
 
     Returns:
-        The study's outcome (best designs, Pareto front, paths of the files written).
+        The search's outcome (best designs, Pareto front, paths of the files written).
     """
     if config.method == "cma":
         from .cmaes_search import run
@@ -51,4 +51,4 @@ def run_study(config: StudyConfig, client=None) -> StudyResult:
     return run(config, client=client)
 
 
-__all__ = ["METHODS", "EvalPool", "ResultsStore", "StudyConfig", "StudyResult", "run_study"]
+__all__ = ["METHODS", "EvalPool", "ResultsStore", "SearchConfig", "SearchResult", "run_search"]

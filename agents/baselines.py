@@ -16,9 +16,9 @@ import itertools
 
 import numpy as np
 
-from .config import StudyConfig
-from .scoring import Candidate, StudyResult
-from .study import Study, action_dim, design_from_action
+from .config import SearchConfig
+from .scoring import Candidate, SearchResult
+from .search import DesignSearch, action_dim, design_from_action
 
 
 def random_actions(budget: int, k: int, seed: int) -> np.ndarray:
@@ -39,11 +39,11 @@ def grid_actions(budget: int, k: int, levels: int | None = None) -> tuple[int, l
     return levels, idx, np.asarray(pts, dtype=float)
 
 
-def run(config: StudyConfig, client=None) -> StudyResult:
-    """Run or resume a random (``method="random"``) or grid (``"grid"``) study."""
+def run(config: SearchConfig, client=None) -> SearchResult:
+    """Run or resume a random (``method="random"``) or grid (``"grid"``) search."""
     k = action_dim(config.task, config.preset)
-    with Study(config, client) as study:
-        study.evaluate_references()
+    with DesignSearch(config, client) as search:
+        search.evaluate_references()
         if config.method == "random":
             actions = random_actions(config.budget, k, config.seed)
             ids = [f"random-{i:04d}" for i in range(len(actions))]
@@ -54,5 +54,5 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             raise ValueError(f"baselines.run handles methods random and grid, not {config.method!r}")
         cands = [Candidate(cid, design_from_action(a, config.preset, config.task), a, config.method)
                  for cid, a in zip(ids, actions, strict=True)]
-        study.record(study.evaluate(cands))
-        return study.finish()
+        search.record(search.evaluate(cands))
+        return search.finish()

@@ -18,20 +18,20 @@ import warnings
 
 import numpy as np
 
-from .config import StudyConfig
-from .scoring import Candidate, StudyResult
-from .study import Study, action_dim, design_from_action
+from .config import SearchConfig
+from .scoring import Candidate, SearchResult
+from .search import DesignSearch, action_dim, design_from_action
 
 
-def run(config: StudyConfig, client=None) -> StudyResult:
-    """Run or resume a CMA-ES study (``config.method == "cma"``); see :class:`StudyConfig`."""
+def run(config: SearchConfig, client=None) -> SearchResult:
+    """Run or resume a CMA-ES search (``config.method == "cma"``); see :class:`SearchConfig`."""
     with warnings.catch_warnings():
         warnings.filterwarnings("ignore", message="Could not import matplotlib.pyplot")
         import cma
 
     k = action_dim(config.task, config.preset)
-    with Study(config, client) as study:
-        study.evaluate_references()
+    with DesignSearch(config, client) as search:
+        search.evaluate_references()
         # cma treats seed 0 as "seed from the clock", hence the + 1
         opts = {"bounds": [-1.0, 1.0], "seed": config.seed + 1, "verbose": -9}
         if config.popsize:
@@ -43,8 +43,8 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             m = min(len(X), config.budget - n)
             cands = [Candidate(f"cma-g{gen:03d}-i{i:02d}", design_from_action(x, config.preset, config.task),
                                np.asarray(x, float), "cma") for i, x in enumerate(X[:m])]
-            scores = study.evaluate(cands)
-            study.record(scores)
+            scores = search.evaluate(cands)
+            search.record(scores)
             losses = [s.loss for s in scores]
             finite = [v for v in losses if math.isfinite(v)]
             worst = max([worst, *finite]) if finite else worst
@@ -56,4 +56,4 @@ def run(config: StudyConfig, client=None) -> StudyResult:
             if n < config.budget and es.stop():
                 warnings.warn(f"CMA-ES stopped after {n} designs: {dict(es.stop())}", stacklevel=2)
                 break
-        return study.finish()
+        return search.finish()

@@ -1,7 +1,7 @@
-"""Shared machinery of the design studies: configuration, results file, evaluation pool.
+"""Shared machinery of the design searches: configuration, results file, evaluation pool.
 
 A *study* proposes foundation designs (points of its task's action box [-1, 1]^k, mapped to
-:class:`shake_env.Design` by the task env's mapping, :func:`agents.study.design_from_action`),
+:class:`shake_env.Design` by the task env's mapping, :func:`agents.search.design_from_action`),
 evaluates each *candidate* on one or more settled beds (``bed_seeds``) under one scenario (or one
 drawn per bed) and preset, and ranks them by a scalar loss (``-mean(reward)``) or by two
 objectives (``|final tilt|`` and final sink) for Pareto search.
@@ -31,7 +31,7 @@ column                 meaning
                        name (``final_tilt_deg``, ``max_tilt_deg``, ``final_sink_mm``,
                        ``max_overlap_ratio``, ``wall_time_s``, ...), ``scenario``, ``seed``,
                        ``preset``, package version
-``reward``             the task's scalar reward for this simulation (``StudyConfig.task``: the
+``reward``             the task's scalar reward for this simulation (``SearchConfig.task``: the
                        material task's includes ``-reward_material``)
 ``reward_<term>``      its non-negative terms ``tilt``, ``sink``, ``material`` (loss units)
 ``loss_tilt_sink``     ``reward_tilt + reward_sink``: the loss without the material term
@@ -52,7 +52,7 @@ column                 meaning
 
 The machinery lives in one module per concept (:mod:`agents.config`, :mod:`agents.store`,
 :mod:`agents.pool`, :mod:`agents.worker`, :mod:`agents.scoring`, :mod:`agents.evaluator`,
-:mod:`agents.study`); this module re-exports their public names.
+:mod:`agents.search`); this module re-exports their public names.
 
 Evaluation pool (:class:`EvalPool`): in-process (``workers=0``), a spawn process pool
 (default, ``workers`` = CPU count, each worker limited to one Numba/torch/BLAS thread), or any
@@ -61,15 +61,15 @@ Dask cluster (``scheduler="tcp://host:port"`` or a ``dask.distributed.Client``).
 
 from __future__ import annotations
 
-from .config import DEFAULT_OBJECTIVES, RESUME_KEYS, StudyConfig, check_study_folder, package_version
+from .config import DEFAULT_OBJECTIVES, RESUME_KEYS, SearchConfig, check_study_folder, package_version
 from .evaluator import Evaluator
 from .pool import THREAD_VARS, EvalPool, limit_threads
-from .scoring import Candidate, Score, StudyResult, pareto_front
+from .scoring import Candidate, Score, SearchResult, pareto_front
+from .search import DesignSearch, action_dim, design_from_action, reference_candidates
 from .store import ResultsStore
-from .study import Study, action_dim, design_from_action, reference_candidates
 from .worker import design_fields, evaluate_task
 
-__all__ = ["DEFAULT_OBJECTIVES", "RESUME_KEYS", "THREAD_VARS", "Candidate", "EvalPool", "Evaluator",
-           "ResultsStore", "Score", "Study", "StudyConfig", "StudyResult", "action_dim", "check_study_folder",
-           "design_fields", "design_from_action", "evaluate_task", "limit_threads", "package_version",
-           "pareto_front", "reference_candidates"]
+__all__ = ["DEFAULT_OBJECTIVES", "RESUME_KEYS", "THREAD_VARS", "Candidate", "DesignSearch", "EvalPool",
+           "Evaluator", "ResultsStore", "Score", "SearchConfig", "SearchResult", "action_dim",
+           "check_study_folder", "design_fields", "design_from_action", "evaluate_task", "limit_threads",
+           "package_version", "pareto_front", "reference_candidates"]

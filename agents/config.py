@@ -1,4 +1,4 @@
-"""Study configuration: :class:`StudyConfig`, the fields a resumed folder must match."""
+"""Design-search configuration: :class:`SearchConfig`, the fields a resumed folder must match."""
 
 from __future__ import annotations
 
@@ -56,8 +56,8 @@ def package_version() -> str:
 # configuration
 # --------------------------------------------------------------------------------------------
 @dataclass
-class StudyConfig:
-    """One design study.
+class SearchConfig:
+    """One design search.
 
     Every field but ``scenario_from_candidates`` (set by :mod:`studies.campaign`) has a CLI flag
     of the same name in ``shake-env optimize``.
@@ -67,7 +67,7 @@ class StudyConfig:
     """optimiser: cma, tpe, gp, nsga2, random or grid"""
     task: str = DEFAULT_TASK
     """registered task (``shake_env.tasks.TASKS``, with or without ``shake_env/``); it decides the action
-    space searched (``agents.study.action_dim``/``design_from_action``), the reward weights the rows'
+    space searched (``agents.search.action_dim``/``design_from_action``), the reward weights the rows'
     ``reward`` uses, and, when it fixes one (``GivenBuildingRobust-v0``), the scenario distribution;
     stored as the full id"""
     preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)

@@ -16,7 +16,7 @@ from typing import Any
 import numpy as np
 
 from .bodies import row_sim_key, sim_key
-from .config import StudyConfig, package_version
+from .config import SearchConfig, package_version
 from .pool import EvalPool, WorkerLost
 from .scoring import Candidate, Score
 from .store import ResultsStore
@@ -35,7 +35,7 @@ class Evaluator:
     another candidate that builds the same body (same ``sim_key``, same bed).
     """
 
-    def __init__(self, config: StudyConfig, store: ResultsStore, pool: EvalPool | None,
+    def __init__(self, config: SearchConfig, store: ResultsStore, pool: EvalPool | None,
                  total: int | None = None, desc: str = "study"):
         self.config, self.store, self._pool = config, store, pool
         self._bar_initial = 0

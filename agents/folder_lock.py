@@ -1,6 +1,6 @@
 """One writer per results folder: an advisory lock ``<folder>/.lock`` (:class:`FolderLock`).
 
-A design study (:class:`agents.study.Study`), a fidelity ladder (:func:`studies.ladder.run_ladder`)
+A design search (:class:`agents.search.DesignSearch`), a fidelity ladder (:func:`studies.ladder.run_ladder`)
 and a screen (:func:`studies.screen.run_screen`) append rows to ``<folder>/results.csv`` and
 rewrite the folder's manifest (``study.json``, ``ladder.json``, ``screen.json``). Two drivers on
 one folder would both append the same evaluations and race on the manifest. So each driver takes

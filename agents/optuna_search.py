@@ -34,19 +34,19 @@ from __future__ import annotations
 
 import numpy as np
 
-from .config import StudyConfig
-from .scoring import Candidate, Score, StudyResult
-from .study import Study, action_dim, design_from_action
+from .config import SearchConfig
+from .scoring import Candidate, Score, SearchResult
+from .search import DesignSearch, action_dim, design_from_action
 
 
-def _values(score: Score, config: StudyConfig) -> float | list[float]:
+def _values(score: Score, config: SearchConfig) -> float | list[float]:
     if config.method == "nsga2":
         return list(score.objective_values(config.objectives))
     return score.loss
 
 
-def run(config: StudyConfig, client=None) -> StudyResult:
-    """Run or resume an Optuna study (``config.method`` ``"tpe"`` or ``"nsga2"``)."""
+def run(config: SearchConfig, client=None) -> SearchResult:
+    """Run or resume an Optuna search (``config.method`` ``"tpe"`` or ``"nsga2"``)."""
     import optuna
     from optuna.distributions import FloatDistribution
     from optuna.trial import TrialState
@@ -56,9 +56,9 @@ def run(config: StudyConfig, client=None) -> StudyResult:
     optuna.logging.set_verbosity(optuna.logging.WARNING)
     k = action_dim(config.task, config.preset)
     dists = {f"a{i}": FloatDistribution(-1.0, 1.0) for i in range(k)}
-    with Study(config, client) as study:
-        study.evaluate_references()
-        storage = f"sqlite:///{(study.out / 'optuna.db').resolve()}"
+    with DesignSearch(config, client) as search:
+        search.evaluate_references()
+        storage = f"sqlite:///{(search.out / 'optuna.db').resolve()}"
         if config.method == "tpe":
             sampler = optuna.samplers.TPESampler(seed=config.seed, constant_liar=True,
                                                  n_startup_trials=min(10, max(2, config.budget // 3)))
@@ -81,8 +81,8 @@ def run(config: StudyConfig, client=None) -> StudyResult:
         def finished(t) -> bool:  # FAIL only ever comes from a failed simulation (see tell)
             return t.state in (TrialState.COMPLETE, TrialState.FAIL, TrialState.PRUNED)
 
-        race = study.race
-        ev = study.evaluator
+        race = search.race
+        ev = search.evaluator
 
         def raced_rows(t) -> list:
             """The rows of a finished trial: the beds the race gave it (user attr race_beds)."""
@@ -138,5 +138,5 @@ def run(config: StudyConfig, client=None) -> StudyResult:
                     ev.start([entry.candidate], seeds=race.next_seeds(entry))
         # every finished trial in trial-number order (those of earlier runs included), from the store
         by_number = {t.number: t for t in ostudy.get_trials(deepcopy=False) if finished(t)}
-        study.record([Score(candidate(by_number[n]), raced_rows(by_number[n])) for n in sorted(by_number)])
-        return study.finish()
+        search.record([Score(candidate(by_number[n]), raced_rows(by_number[n])) for n in sorted(by_number)])
+        return search.finish()

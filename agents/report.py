@@ -18,8 +18,8 @@ from typing import Any
 import numpy as np
 
 from .bodies import body_hash
-from .config import StudyConfig
-from .scoring import Score, StudyResult, pareto_front
+from .config import SearchConfig
+from .scoring import Score, SearchResult, pareto_front
 from .stats import fmt_interval, interval, paired_difference, verdict
 
 LABELS = {"final_tilt_deg": "|final tilt| (deg)", "max_tilt_deg": "max |tilt| (deg)",
@@ -199,7 +199,7 @@ def plot_pareto(scores: Sequence[Score], refs: Sequence[Score], objectives: Sequ
                  LABELS.get(objectives[1], objectives[1]), title, path)
 
 
-def record_best(config: StudyConfig, out: Path, best: Score) -> Path | None:
+def record_best(config: SearchConfig, out: Path, best: Score) -> Path | None:
     """Re-run the best design on the first bed seed with a rerun recorder into ``out/best.rrd``."""
     try:
         from shake_env import evaluate, viz
@@ -214,13 +214,13 @@ def record_best(config: StudyConfig, out: Path, best: Score) -> Path | None:
     return path
 
 
-def finish_study(config: StudyConfig, out: Path, results_path: Path, scores: list[Score],
-                 references: list[Score], racing: str = "") -> StudyResult:
+def finish_search(config: SearchConfig, out: Path, results_path: Path, scores: list[Score],
+                  references: list[Score], racing: str = "") -> SearchResult:
     """Rank the candidates, write ``summary.md``, ``best.json`` and the plots; return the result.
 
     Args:
-        config: the study's configuration.
-        out: the study folder.
+        config: the search's configuration.
+        out: the search's folder.
         results_path: its results file.
         scores: the search candidates' scores, in proposal order.
         references: the references' scores (No-ring, Ring), or none.
@@ -270,7 +270,7 @@ def finish_study(config: StudyConfig, out: Path, results_path: Path, scores: lis
     recording = None
     if c.rerun_best and ranked and ranked[0].ok:
         recording = record_best(c, out, ranked[0])
-    return StudyResult(out_dir=out, results_path=results_path, scores=scores,
+    return SearchResult(out_dir=out, results_path=results_path, scores=scores,
                        references=references, best=best, pareto=pareto, table=table,
                        figures=figures, recording=recording, racing=racing)
 

@@ -33,12 +33,12 @@ from typing import Any
 
 import numpy as np
 
-from .config import StudyConfig, check_study_folder, package_version
+from .config import SearchConfig, check_study_folder, package_version
 from .folder_lock import FolderLock
 from .pool import limit_threads
-from .scoring import Candidate, StudyResult
+from .scoring import Candidate, SearchResult
+from .search import DesignSearch, design_from_action
 from .store import ResultsStore
-from .study import Study, design_from_action
 from .worker import _flatten, provenance
 
 ALGOS = ("ppo", "sac")
@@ -275,25 +275,26 @@ def policy_action(model, config: TrainConfig, seed: int = 0) -> np.ndarray:
     return np.asarray(action, dtype=float)
 
 
-def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> StudyResult:
+def evaluate_policy(model, config: TrainConfig, workers: int | None = 0) -> SearchResult:
     """Evaluate the learned design on ``config.eval_seeds`` next to No-ring and Ring.
 
     The design is the policy's action for the first eval bed's observation (:func:`policy_action`),
     run on every eval bed; with a scenario list each bed runs its own draw. The per-bed evaluation of a
-    contextual policy (each bed's observation, its own action) is :mod:`studies.bench`'s learning curve.
+    contextual policy (each bed's observation, its own action) is :mod:`studies.method_comparison`'s
+    learning curve.
     """
     action = policy_action(model, config, seed=config.eval_seeds[0])
-    scfg = StudyConfig(method=f"{config.algo}-policy", task=config.task, preset=config.preset,
+    scfg = SearchConfig(method=f"{config.algo}-policy", task=config.task, preset=config.preset,
                        scenario=config.scenario,
                        budget=1, seed=config.seed, bed_seeds=config.eval_seeds, workers=workers,
                        out=str(config.out_dir / "eval"), cache_dir=config.cache_dir,
                        progress=config.progress, plots=False, top=1)
-    with Study(scfg, identity={"policy_action": [float(a) for a in action]}) as study:
-        study.evaluate_references()
+    with DesignSearch(scfg, identity={"policy_action": [float(a) for a in action]}) as search:
+        search.evaluate_references()
         design = design_from_action(action, config.preset, config.task)
         cand = Candidate(f"{config.algo}-policy", design, action, f"{config.algo}-policy")
-        study.record(study.evaluator.evaluate([cand]))
-        return study.finish()
+        search.record(search.evaluator.evaluate([cand]))
+        return search.finish()
 
 
 TRAIN_IDENTITY = ("task", "algo", "preset", "scenario", "seed", "n_steps", "batch_size", "n_epochs",
@@ -349,7 +350,7 @@ def _train(config: TrainConfig):
     return model
 
 
-def run(config: TrainConfig, evaluate: bool = True) -> tuple[Any, StudyResult | None]:
+def run(config: TrainConfig, evaluate: bool = True) -> tuple[Any, SearchResult | None]:
     """Train, save, and (when ``evaluate``) evaluate the learned design; returns (model, result)."""
     model = train(config)
     workers = config.envs if config.envs > 1 else 0

@@ -1,4 +1,4 @@
-"""Candidates, their scores over beds, the Pareto front and the study's result."""
+"""Candidates, their scores over beds, the Pareto front and the search's result."""
 
 from __future__ import annotations
 
@@ -95,8 +95,8 @@ def pareto_front(points: Sequence[Sequence[float]]) -> list[int]:
 
 
 @dataclass
-class StudyResult:
-    """What a study returns."""
+class SearchResult:
+    """What a design search returns."""
 
     out_dir: Path
     results_path: Path

@@ -104,6 +104,9 @@ BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
     "02aa4293823fc04f": ("4dda17ae0338b564", "ba139af360d25c33ca7a384fc2723ca6e50219ca"),
     # grains glued to the floor (run_steps' loop over them is empty on a flat floor)
     "b48724a9bfb31718": ("4dda17ae0338b564", "541bbb5cd1f29df6d30af26efd41eedb17b6df7b"),
+    # dem.settle counts its tests from a start step and takes a hook (the resumable release's loop,
+    # the same steps and arithmetic when neither is given); RELEASE_MIN_TIME named
+    "fee1850f61ac57a9": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 

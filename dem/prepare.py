@@ -108,39 +108,49 @@ def deposit(bed: BedParams, seed: int, max_candidates_per_grain: int = 2000
 
 def settle(sim: Simulation, ke_threshold: float, max_time: float, check_interval: float = 0.01,
            progress: bool = False, what: str = "bed", min_time: float = 0.0,
-           callback: Callable[[Simulation], None] | None = None, every: int | None = None) -> float:
+           callback: Callable[[Simulation], None] | None = None, every: int | None = None,
+           start_step: int | None = None, hook: Callable[[int], list] | None = None) -> float:
     """Run with the current wall motion until the kinetic energy is below ``ke_threshold`` (J).
 
-    The test is made every ``check_interval`` simulated seconds, after at least ``min_time``.
+    The test is made every ``check = round(check_interval / dt)`` steps counted from
+    ``start_step`` (default: the step the call starts at), once at least ``min_time`` has passed
+    since it; the elapsed time is ``(step - start_step) dt``. A settle stopped and resumed from a
+    snapshot at any step (pass the first call's ``start_step``) therefore tests at the same steps
+    and ends at the same step with the same time as an uninterrupted one.
     ``callback(sim)`` is called every ``every`` steps (counted from the simulation's step 0,
-    as in :meth:`Simulation.advance`); it does not change the trajectory.
+    as in :meth:`Simulation.advance`); ``hook(n)``, when given, returns the ``at`` schedule of the
+    next ``n`` steps (:meth:`Simulation.advance`: e.g. a checkpoint writer's), run before a test
+    made at the last of them. Neither changes the trajectory.
 
     Returns:
-        The simulated time spent, s.
+        The simulated time spent since ``start_step``, s.
 
     Raises:
         SettlingTimeout: not settled after ``max_time`` simulated seconds.
     """
     check = max(1, round(check_interval / sim.dt))
-    t0 = sim.time
+    step0 = sim.step if start_step is None else int(start_step)
+    t0 = step0 * sim.solver.dt  # Simulation.time at step0
     bar = None
     if progress:
         from tqdm.auto import tqdm
-        bar = tqdm(total=max_time, desc=f"settling {what}", unit="sim s", leave=False,
+        bar = tqdm(total=max_time, initial=sim.time - t0, desc=f"settling {what}", unit="sim s", leave=False,
                    bar_format="{l_bar}{bar}| {n:.3f}/{total:.2f} sim s [{elapsed}<{remaining}]")
     try:
         while True:
-            sim.advance(check, callback=callback, every=every)
-            elapsed = sim.time - t0
+            if sim.step > step0 and (sim.step - step0) % check == 0:  # a test step (also on a resume)
+                elapsed = sim.time - t0
+                if elapsed >= min_time and sim.kinetic_energy() < ke_threshold:
+                    return elapsed
+                if elapsed >= max_time:
+                    raise SettlingTimeout(
+                        f"{what} not settled after {elapsed:.3f} s of simulated time: kinetic energy "
+                        f"{sim.kinetic_energy():.3e} J > threshold {ke_threshold:.1e} J")
+            n = check - (sim.step - step0) % check
+            sim.advance(n, callback=callback, every=every, at=() if hook is None else hook(n))
             if bar is not None:
-                bar.update(sim.dt * check)
+                bar.update(sim.dt * n)
                 bar.set_postfix(ke=f"{sim.kinetic_energy():.2e} J")
-            if elapsed >= min_time and sim.kinetic_energy() < ke_threshold:
-                return elapsed
-            if elapsed >= max_time:
-                raise SettlingTimeout(
-                    f"{what} not settled after {elapsed:.3f} s of simulated time: kinetic energy "
-                    f"{sim.kinetic_energy():.3e} J > threshold {ke_threshold:.1e} J")
     finally:
         if bar is not None:
             bar.close()
@@ -209,7 +219,6 @@ def transfer_history(src: Simulation, dst: Simulation) -> None:
     dst.vel[:] = src.vel[:n]
     dst.omega[:] = src.omega[:n]
     dst.whist[:] = src.whist[:n] * ratio
-
     def keys(sim: Simulation) -> np.ndarray:
         m = sim.nl_start[n]
         rows = np.repeat(np.arange(n, dtype=np.int64), np.diff(sim.nl_start[: n + 1]))
@@ -282,14 +291,21 @@ def place_body(sim: Simulation, body: RigidBody, x_center: float, mass: float,
     return sim.add_body(body, (x_center, z_com), mass)
 
 
+RELEASE_MIN_TIME = 0.02
+"""Simulated seconds a released body falls before its settling is first tested (s)."""
+
+
 def release_and_settle(sim: Simulation, preset: Preset, progress: bool = False,
                        callback: Callable[[Simulation], None] | None = None,
-                       every: int | None = None) -> float:
+                       every: int | None = None, start_step: int | None = None,
+                       hook: Callable[[int], list] | None = None) -> float:
     """Let a freshly placed body fall and settle to ``preset.ke_threshold`` (with its guard).
 
-    ``callback``/``every`` as in :func:`settle` (e.g. to record frames of the release).
+    ``callback``/``every`` as in :func:`settle` (e.g. to record frames of the release);
+    ``start_step`` (the step of the release) and ``hook`` too (a release resumed from a
+    checkpoint ends at the step of an uninterrupted one).
     """
     return settle(sim, preset.ke_threshold, preset.body_settle_max_time,
                   preset.settle_check_interval, progress=progress, what="intruder",
-                  min_time=0.02, callback=callback, every=every)
+                  min_time=RELEASE_MIN_TIME, callback=callback, every=every, start_step=start_step, hook=hook)
 

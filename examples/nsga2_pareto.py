@@ -8,7 +8,7 @@ import argparse
 import os
 
 import shake_env
-from agents import StudyConfig, run_study
+from agents import SearchConfig, run_search
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
 
@@ -23,10 +23,10 @@ def main() -> None:
     parser.add_argument("--scheduler", default=None, help="Dask scheduler tcp://host:port")
     parser.add_argument("--out", default="runs/example-nsga2")
     args = parser.parse_args()
-    config = StudyConfig(method="nsga2", preset=args.preset, scenario=args.scenario, budget=args.budget,
+    config = SearchConfig(method="nsga2", preset=args.preset, scenario=args.scenario, budget=args.budget,
                          popsize=args.popsize, workers=args.workers, scheduler=args.scheduler,
                          out=f"{args.out}-{args.preset}")
-    result = run_study(config)
+    result = run_search(config)
     print(f"Pareto front ({len(result.pareto)} designs):")
     for d in result.pareto:
         tilt, sink = d["objective_values"]

@@ -13,7 +13,7 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
     p = subparsers.add_parser(
         "checkpoints", help="list the evaluations in flight (their checkpoints) and how far each got",
         description="List the checkpoint files of evaluations that have not finished (a ladder's, "
-                    "screen's or design study's <out>/checkpoints/, or any folder or file given): "
+                    "screen's or design search's <out>/checkpoints/, or any folder or file given): "
                     "per file the preset, bed seed and scenario, the shaking time reached against "
                     "the planned one, the evaluation's wall time so far and what is left at that "
                     "pace, when it was written, and "

@@ -192,7 +192,7 @@ def _run(args: argparse.Namespace) -> int:
 def _peer(args: argparse.Namespace) -> int:
     from dem.bench.lammps import lammps_binary
     from shake_env import Design
-    from studies import peer
+    from studies import lammps_peer
 
     if lammps_binary() is None:
         print(
@@ -206,7 +206,7 @@ def _peer(args: argparse.Namespace) -> int:
         print(f"shake-env fidelity peer: {exc}", file=sys.stderr)
         return 2
     out = args.out if args.out != Path("runs/fidelity") else Path("runs/peer")
-    rows = peer.run_peer(
+    rows = lammps_peer.run_peer(
         designs,
         args.seeds,
         args.preset,
@@ -217,7 +217,7 @@ def _peer(args: argparse.Namespace) -> int:
         args.cache_dir,
         progress=not args.no_progress,
     )
-    text = peer.agreement_markdown(peer.agreement(rows))
+    text = lammps_peer.agreement_markdown(lammps_peer.agreement(rows))
     (out / "agreement.md").write_text(text + "\n")
     print(text)
     return 0

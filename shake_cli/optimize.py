@@ -1,4 +1,4 @@
-"""``shake-env optimize``: a resumable design study (CMA-ES, TPE, NSGA-II, random, grid).
+"""``shake-env optimize``: a resumable design search (CMA-ES, TPE, NSGA-II, random, grid).
 
 ``--task`` picks the registered task (docs/tasks.md): its action space, reward and, for the robust
 task, its scenario distribution (one draw per bed seed, common to every design).
@@ -45,7 +45,7 @@ def add_common(p: argparse.ArgumentParser) -> None:
 def add_parser(subparsers) -> argparse.ArgumentParser:
     """Create the ``optimize`` sub-command."""
     p = subparsers.add_parser(
-        "optimize", help="design study with a black-box optimiser (resumable)",
+        "optimize", help="design search with a black-box optimiser (resumable)",
         description="Search foundation designs (aspect ratio, leg height/width/inset in mm, number "
                     "of legs; the env's action box [-1, 1]^k) for the least tilt and sinking. "
                     "Loss = -mean reward over the bed seeds; nsga2 minimises |final tilt| (deg) "
@@ -80,10 +80,10 @@ def add_parser(subparsers) -> argparse.ArgumentParser:
 
 def run(args: argparse.Namespace) -> int:
     """Run or resume the study and print its table."""
-    from agents import StudyConfig, run_study
+    from agents import SearchConfig, run_search
 
     try:
-        config = StudyConfig(method=args.method, task=args.task, preset=args.preset, scenario=args.scenario,
+        config = SearchConfig(method=args.method, task=args.task, preset=args.preset, scenario=args.scenario,
                              budget=args.budget, seed=args.seed, bed_seeds=args.bed_seeds,
                              racing=args.racing, racing_min_beds=args.racing_min_beds,
                              workers=args.workers, scheduler=args.scheduler, out=args.out,
@@ -91,7 +91,7 @@ def run(args: argparse.Namespace) -> int:
                              grid_levels=args.grid_levels, objectives=tuple(args.objectives),
                              top=args.top, references=not args.no_references, plots=not args.no_plots,
                              rerun_best=args.rerun_best, progress=not args.no_progress)
-        result = run_study(config)
+        result = run_search(config)
     except FolderBusy as exc:  # another driver writes to --out: say who, write nothing
         print(f"shake-env optimize: {exc.folder} is in use by {exc.holder_text}; "
               "wait for it or use another --out", file=sys.stderr)

@@ -49,7 +49,10 @@ import numpy as np
 
 import dem
 
+from . import stages
+from .embed import Embedding
 from .params_check import check_number
+from .stages import Run
 
 KIND = "shake_env.checkpoint"
 """The ``meta["kind"]`` of a checkpoint file."""
@@ -129,9 +132,13 @@ def _json_default(obj: Any) -> Any:
     return repr(obj)
 
 
-def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, topple_deg: float | None,
-           reward) -> dict[str, Any]:
-    """The inputs that decide an evaluation's result, as stored in (and checked against) a checkpoint.
+def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float,
+           topple_deg: float | None) -> dict[str, Any]:
+    """The inputs that decide an evaluation's trajectory, as stored in (and checked against) a checkpoint.
+
+    The reward is not among them: it scores the measured metrics after the run, and a checkpoint
+    written with reward weights in its inputs (before this was so) is read as if they were absent.
+    An embedded design's inputs name the excavation's code (``EXCAVATION_HASH``).
 
     Args:
         design: the :class:`~shake_env.Design`.
@@ -141,7 +148,6 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, 
             other settings (shaking, settling, drop gap) as they are.
         sample_rate: h/theta sampling rate, Hz.
         topple_deg: toppling angle or None.
-        reward: the :class:`~shake_env.RewardConfig`.
     """
     from .version import __version__
 
@@ -150,13 +156,16 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float, 
     settings = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in settings.items()}
     if not settings.get("glued_floor"):  # the flat floor: inputs as before the setting existed
         settings.pop("glued_floor", None)
-    return _plain({
+    out = {
         "design": design.to_dict(), "scenario": scenario.to_dict(), "seed": int(seed),
         "preset": preset.name, "params_hash": dem.params_hash(preset.contact, preset.bed, preset.solver),
         "preset_settings": settings,
         "sample_rate": float(sample_rate), "topple_deg": None if topple_deg is None else float(topple_deg),
-        "reward": reward.to_dict(), "ENGINE_HASH": dem.ENGINE_HASH, "version": __version__,
-    })
+        "ENGINE_HASH": dem.ENGINE_HASH, "version": __version__,
+    }
+    if design.is_embedded:  # the excavation's code is part of an embedded run's identity
+        out["EXCAVATION_HASH"] = dem.excavate.EXCAVATION_HASH
+    return _plain(out)
 
 
 def _flat(d: Any, prefix: str = "") -> dict[str, Any]:
@@ -176,6 +185,7 @@ def check_inputs(path: str | os.PathLike, saved: dict[str, Any], wanted: dict[st
             and wanted values.
     """
     a, b = _flat(saved), _flat(wanted)
+    a = {k: v for k, v in a.items() if not k.startswith("reward.")}  # written before the reward left them
     diff = [k for k in sorted(set(a) | set(b)) if a.get(k, "<absent>") != b.get(k, "<absent>")]
     if not diff:
         return
@@ -437,3 +447,72 @@ class Writer:
                 signal.signal(s, h if h is not None else signal.SIG_DFL)
         if self.pending is not None:
             self.answer(sim)
+
+
+class Checkpointing:
+    """The checkpoint around an evaluation's long stages (:mod:`shake_env.stages`).
+
+    :meth:`resume` gives the :class:`~shake_env.stages.Run` a checkpoint at ``path`` left (None if
+    there is none); :meth:`release` and :meth:`shake` run those stages with a :class:`Writer` on
+    their steps (every ``every`` seconds of wall time and on SIGTERM/SIGINT, written atomically) and
+    the signals caught. The stages run the same steps with or without it.
+
+    Args:
+        path: the checkpoint file.
+        every: wall-clock seconds between checkpoints (None: :data:`CHECKPOINT_EVERY`; 0: at every
+            writer step).
+        inputs: the evaluation's :func:`inputs`.
+        wall0: ``time.perf_counter()`` at the evaluation's start.
+    """
+
+    def __init__(self, path: str | os.PathLike, every: float | None, inputs: dict[str, Any], wall0: float):
+        every_seconds(every)  # refused here, before anything runs
+        self.path, self.every, self.inputs, self.wall0 = Path(path), every, inputs, wall0
+
+    def resume(self, design, body, scenario, seed: int, preset: dem.Preset):
+        """The run the checkpoint holds (its wall time counted in), or None when there is none.
+
+        Raises:
+            CheckpointMismatch: it belongs to other inputs or another engine.
+        """
+        saved = read(self.path, preset, self.inputs)
+        if saved is None:
+            return None
+        st = saved.state
+        self.wall0 -= st["wall_time_s"]
+        run = Run(design=design, body=body, scenario=scenario, preset=preset, seed=seed, sim=saved.sim,
+                  mass=st["mass"], rho_eff=st["rho_eff"], z_placed=st["z_placed"],
+                  release_step0=st.get("release_step0", 0),
+                  embedding=Embedding.from_state(st["embedding"]) if "embedding" in st else None)
+        if saved.phase == SHAKE:
+            run.release_time, run.release_sink = st["release_time"], st["release_sink"]
+            run.shake_step, run.base_at_shake = st["shake_step"], st.get("base_at_shake")
+            run.series, run.rotation = saved.series, saved.rotation
+            run.toppled_at.extend(st["toppled_at"])
+        return run
+
+    def _common(self, run) -> dict[str, Any]:
+        out = {"z_placed": run.z_placed, "mass": float(run.mass), "rho_eff": float(run.rho_eff)}
+        if run.embedding is not None:
+            out["embedding"] = run.embedding.to_state()
+        return out
+
+    def release(self, run, recorder=None, progress: bool = False) -> None:
+        """:func:`shake_env.stages.release` with the release's checkpoint (``phase`` "release")."""
+        state = {"phase": RELEASE, "release_step0": run.release_step0, **self._common(run)}
+        writer = Writer(self.path, self.every, self.inputs, state, {"t": [], "h": [], "theta": []}, {},
+                        self.wall0)
+        with writer.catch_signals(run.sim):
+            stages.release(run, recorder, progress, hook=lambda n: [(writer.steps(n, []), writer)])
+
+    def shake(self, run, sample_rate: float, topple_deg: float | None, recorder=None,
+              progress: bool = False) -> None:
+        """:func:`shake_env.stages.shake` with the shaking's checkpoint."""
+        state = {"shake_step": run.shake_step, "release_time": float(run.release_time),
+                 "release_sink": run.release_sink, "toppled_at": run.toppled_at, **self._common(run)}
+        if run.embedding is not None:
+            state["base_at_shake"] = run.base_at_shake
+        writer = Writer(self.path, self.every, self.inputs, state, run.series, run.rotation, self.wall0)
+        with writer.catch_signals(run.sim):
+            stages.shake(run, sample_rate, topple_deg, recorder, progress,
+                         hook=lambda n_left, at: [(writer.steps(n_left, at), writer)])

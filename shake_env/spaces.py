@@ -358,6 +358,8 @@ class GivenBuildingSpace(_Actions):
         return (self.body_rows - 1 + leg_rows) * self.pitch_mm / self.width_mm
 
     def _design(self, n_legs: int, height: float, width: float, inset: float) -> Design:
+        if n_legs == 0:
+            return self.building()
         p = self.pitch_mm
         rows = _count(height, p)
         return Design(aspect_ratio=self._aspect_ratio(rows), leg_height_mm=rows * p,
@@ -374,8 +376,6 @@ class GivenBuildingSpace(_Actions):
         else:
             nb = len(GIVEN_BUILDING_LEG_COUNTS)
             n = GIVEN_BUILDING_LEG_COUNTS[min(math.floor(0.5 * (a[-1] + 1.0) * nb), nb - 1)]
-        if n == 0:
-            return self.building()
         vals = [lo + 0.5 * (a[k] + 1.0) * (hi - lo)
                 for k, (lo, hi) in enumerate(getattr(self, name) for name in self.CONTINUOUS)]
         return self._design(n, *vals)
@@ -481,18 +481,6 @@ class GivenFoundationSpace(GivenBuildingSpace):
             return self.building().with_(**found)
         return super()._design(n_legs, height, width, inset).with_(**found)
 
-    def to_design(self, action) -> Design:
-        """Map an action in ``[-1, 1]^k`` to a (valid) design: legs, embedment and footing."""
-        a = self.check_action(action)
-        if self.n_legs is not None:
-            n = self.n_legs
-        else:
-            nb = len(GIVEN_BUILDING_LEG_COUNTS)
-            n = GIVEN_BUILDING_LEG_COUNTS[min(math.floor(0.5 * (a[-1] + 1.0) * nb), nb - 1)]
-        vals = [lo + 0.5 * (a[k] + 1.0) * (hi - lo)
-                for k, (lo, hi) in enumerate(getattr(self, name) for name in self.CONTINUOUS)]
-        return self._design(n, *vals)
-
     def to_action(self, design: Design) -> np.ndarray:
         """The action (float32) mapping to ``design``; ValueError if this space cannot build it."""
         bare = design.with_(embedment_mm=0.0, footing_width_mm=None)
@@ -512,13 +500,6 @@ class GivenFoundationSpace(GivenBuildingSpace):
         if _lattice_key(back) != _lattice_key(design) or back.embedment_mm != design.embedment_mm:
             raise ValueError(f"{design.describe()} is not a point of this space (nearest: {back.describe()})")
         return action
-
-    def describe(self) -> list[tuple[str, str]]:
-        """(name, range) for each action dimension, for docs and the CLI."""
-        rows = [(n, _range_text(*getattr(self, n), "mm")) for n in self.CONTINUOUS]
-        if self.n_legs is None:
-            rows.append(("n_legs", "[-1,-0.5) -> 0 (no legs), [-0.5, 0) -> 2, [0, 0.5) -> 3, [0.5, 1] -> 4"))
-        return rows
 
 
 ACTION_SPACE_KINDS = ("full", "given-building", "given-foundation")

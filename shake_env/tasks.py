@@ -99,7 +99,7 @@ def register() -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# the tasks as the study machinery sees them (agents.config.StudyConfig.task)
+# the tasks as the design search sees them (agents.config.SearchConfig.task)
 # --------------------------------------------------------------------------------------------
 REWARD_KWARGS = ("w_tilt", "w_sink", "w_material", "theta_ref_deg", "h_ref_mm", "n_ref", "w_excavation")
 """The :class:`shake_env.env.FoundationDesignEnv` arguments that make its :class:`RewardConfig`."""

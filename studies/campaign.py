@@ -23,10 +23,10 @@ from typing import Any
 
 import numpy as np
 
-from agents.config import StudyConfig
+from agents.config import SearchConfig
 from agents.report import markdown_table
 from agents.scoring import Candidate
-from agents.study import Study
+from agents.search import DesignSearch
 
 STUDY_GAMMAS = (0.16, 0.25, 0.5, 1.0, 1.25, 1.5)
 BODIES = ("no_ring", "ring", "ring_ar1", "no_ring_tall")
@@ -104,7 +104,7 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
     """Run or resume the campaign; returns paths, the summary table and the scores."""
     from shake_env import Design
 
-    scfg = StudyConfig(method="campaign", preset=config.preset, scenario="study-gamma-campaign",
+    scfg = SearchConfig(method="campaign", preset=config.preset, scenario="study-gamma-campaign",
                        scenario_from_candidates=True,
                        budget=len(config.gammas) * len(config.bodies), bed_seeds=config.seeds,
                        workers=config.workers, scheduler=config.scheduler, out=str(config.out_dir),
@@ -119,8 +119,8 @@ def run(config: CampaignConfig, client=None) -> dict[str, Any]:
             cands.append(Candidate(cid, getattr(Design, body)(), None, "campaign",
                                    extra={"scenario": scen, "design_label": LABELS[body], "gamma": g,
                                           "series_dir": str(out / "series")}))
-    with Study(scfg, client) as study:
-        scores = study.evaluator.evaluate(cands)
+    with DesignSearch(scfg, client) as search:
+        scores = search.evaluator.evaluate(cands)
     rows = summary_rows(scores)
     table = markdown_table(rows, ["body", "gamma", "sink", "tilt", "n"],
                            ["body", "Gamma", "final sink (mm), mean ± σ", "max abs tilt (deg), mean ± σ",

@@ -35,11 +35,11 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from agents.config import StudyConfig
+from agents.config import SearchConfig
 from agents.report import markdown_table
 from agents.scoring import Candidate
+from agents.search import DesignSearch
 from agents.stats import interval, paired_difference
-from agents.study import Study
 
 from .rungs import rung_values
 
@@ -89,11 +89,11 @@ def run(out: Path, workers: int | None = 2, seeds=SEEDS, gammas=GAMMAS, labels=N
         cands = [Candidate(f"{lab}-G{_gamma_text(g)}-{pname}", designs[lab], None, "foundations",
                            extra={"scenario": scen, "design_label": lab, "gamma": g,
                                   "series_dir": str(out / "series")}) for lab in labs]
-        cfg = StudyConfig(method="foundations", preset=preset, scenario="foundations",
+        cfg = SearchConfig(method="foundations", preset=preset, scenario="foundations",
                           scenario_from_candidates=True, budget=len(cands), bed_seeds=sds, workers=workers,
                           out=str(out), cache_dir=cache_dir, references=False, progress=progress)
-        with Study(cfg) as study:
-            scores += study.evaluator.evaluate(cands)
+        with DesignSearch(cfg) as search:
+            scores += search.evaluator.evaluate(cands)
     return scores
 
 
@@ -214,7 +214,15 @@ def report(out: Path) -> Path:
     return path
 
 
+FIGURE_METRICS = (("loss", "loss"), ("max_tilt", "max |tilt| (deg)"), ("sink", "sink h (mm)"))
+
+
 def _figure(tab, path: Path) -> None:
+    """Paired differences to the bare building per foundation, as a figure.
+
+    Loss, max |tilt| and sink (rows) by Gamma and reading time (columns); blue: resolved lower,
+    red: resolved higher, grey: not told apart.
+    """
     import matplotlib
 
     matplotlib.use("Agg")
@@ -224,26 +232,31 @@ def _figure(tab, path: Path) -> None:
     if not keys:
         return
     labels = list(foundations())
-    fig, axes = plt.subplots(1, len(keys), figsize=(3.2 * len(keys), 4.2), sharey=True, squeeze=False)
-    for ax, key in zip(axes[0], keys, strict=True):
+    fig, axes = plt.subplots(len(FIGURE_METRICS), len(keys), figsize=(2.9 * len(keys), 9.0), sharey=True,
+                             squeeze=False)
+    for c, key in enumerate(keys):
         by = tab[key]
         ref = by.get(REFERENCE, {})
-        for k, lab in enumerate(labels):
-            seeds = by.get(lab, {})
-            if lab == REFERENCE or len(set(seeds) & set(ref)) < 2:
-                continue
-            m, lo, hi, _ = _diff(seeds, ref, "loss")
-            ax.errorbar(m, k, xerr=[[m - lo], [hi - m]], fmt="o",
-                        color="C0" if hi < 0 else ("C3" if lo > 0 else "0.4"), capsize=3)
-        ax.axvline(0.0, color="k", lw=0.8)
-        ax.set_title(f"Gamma {key[1]:g}, {key[2]:g} s", fontsize=9)
-        ax.set_xlabel("loss - surface (paired, 95 %)")
-    axes[0][0].set_yticks(range(len(labels)), labels)
-    fig.suptitle(f"Foundations against the bare building ({PRESET}, beds {SEEDS[0]}-{SEEDS[-1]})",
-                 fontsize=10)
+        for r, (metric, name) in enumerate(FIGURE_METRICS):
+            ax = axes[r][c]
+            for k, lab in enumerate(labels):
+                seeds = by.get(lab, {})
+                if lab == REFERENCE or len(set(seeds) & set(ref)) < 2:
+                    continue
+                m, lo, hi, _ = _diff(seeds, ref, metric)
+                ax.errorbar(m, k, xerr=[[m - lo], [hi - m]], fmt="o", capsize=3,
+                            color="C0" if hi < 0 else ("C3" if lo > 0 else "0.4"))
+            ax.axvline(0.0, color="k", lw=0.8)
+            ax.set_xlabel(f"{name} - surface")
+            if r == 0:
+                ax.set_title(f"Gamma {key[1]:g}, read at {key[2]:g} s", fontsize=9)
+    for r in range(len(FIGURE_METRICS)):
+        axes[r][0].set_yticks(range(len(labels)), labels)
+    fig.suptitle("Foundations minus the bare building on the surface\n"
+                 f"({PRESET}, beds {SEEDS[0]}-{SEEDS[-1]}, paired, 95 %)", fontsize=10)
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path, dpi=110)
+    fig.savefig(path, dpi=100)
     plt.close(fig)
 
 

@@ -1,6 +1,6 @@
 """The robust task's PPO learning curve: PPO trained in stages, its policy evaluated on held-out pairs.
 
-For ``GivenBuildingRobust-v0`` (:attr:`studies.bench_config.BenchConfig.ppo`), PPO
+For ``GivenBuildingRobust-v0`` (:attr:`studies.method_comparison_config.ComparisonConfig.ppo`), PPO
 (:mod:`agents.sb3_train`, ``gym.make`` of the task, drawing bed and scenario per episode from the
 search beds) is trained for ``ppo_episodes`` simulations; every ``curve_every`` episodes its
 deterministic policy is evaluated on the held-out (bed, scenario draw) pairs: bed s runs
@@ -8,8 +8,9 @@ deterministic policy is evaluated on the held-out (bed, scenario draw) pairs: be
 design runs on bed s under that draw. :func:`learning_curve` trains and evaluates (resumable: an SB3
 checkpoint, a snapshot per curve point, the stored held-out rows), :func:`learning_curve_rows`
 and :func:`learning_curve_table` make its table and :func:`plot_learning_curve` its figure
-(``learning_curve.png``), each point set against the lines :func:`studies.bench.run` passes: the best
-single design CMA-ES finds with as many simulations, No-ring and Ring, on the same pairs.
+(``learning_curve.png``), each point set against the lines :func:`studies.method_comparison.run`
+passes: the best single design CMA-ES finds with as many simulations, No-ring and Ring, on the same
+pairs.
 """
 
 from __future__ import annotations
@@ -20,10 +21,10 @@ import time
 from pathlib import Path
 from typing import Any
 
-from .bench_config import BenchConfig
+from .method_comparison_config import ComparisonConfig
 
 
-def _train_config(config: BenchConfig, episodes: int):
+def _train_config(config: ComparisonConfig, episodes: int):
     from agents.sb3_train import TrainConfig
 
     n_envs = 1 if config.workers == 0 else config.workers  # None: one env per CPU (TrainConfig's default)
@@ -34,14 +35,14 @@ def _train_config(config: BenchConfig, episodes: int):
                        env_kwargs={"bed_seeds": list(config.bed_seeds)}, progress=config.progress)
 
 
-def curve_targets(config: BenchConfig) -> list[int]:
+def curve_targets(config: ComparisonConfig) -> list[int]:
     """The training lengths (episodes) the policy is evaluated at: every ``curve_every``, and the end."""
     k = config.curve_every or config.ppo_n_steps * _train_config(config, config.episodes).envs
     n = config.episodes
     return sorted({*range(k, n + 1, k), n})
 
 
-def learning_curve(config: BenchConfig, evaluator) -> list[dict[str, Any]]:
+def learning_curve(config: ComparisonConfig, evaluator) -> list[dict[str, Any]]:
     """Train PPO in stages and evaluate its deterministic policy on the held-out pairs after each.
 
     Stage T trains the run to T episodes (:func:`agents.sb3_train.train` resumes from its checkpoint),
@@ -60,7 +61,7 @@ def learning_curve(config: BenchConfig, evaluator) -> list[dict[str, Any]]:
 
     from agents.sb3_train import load_model, policy_action, train
     from agents.scoring import Candidate
-    from agents.study import design_from_action
+    from agents.search import design_from_action
 
     tcfg = _train_config(config, config.episodes)
     snaps = tcfg.out_dir / "snapshots"
@@ -155,7 +156,7 @@ def plot_learning_curve(rows: list[dict[str, Any]], lines: dict[str, Any], path:
 
 
 def learning_curve_table(rows: list[dict[str, Any]], matched_row: dict[str, Any] | None,
-                         config: BenchConfig) -> str:
+                         config: ComparisonConfig) -> str:
     """The learning curve's markdown table, and a line on the matched CMA-ES pick when it has one."""
     from agents.report import markdown_table
 

@@ -32,15 +32,15 @@ def bed_cache(tmp_path_factory) -> str:
 
 @pytest.fixture
 def tiny(bed_cache, tmp_path):
-    """Factory of tiny-preset StudyConfigs writing into this test's folder."""
-    from agents import StudyConfig
+    """Factory of tiny-preset SearchConfigs writing into this test's folder."""
+    from agents import SearchConfig
 
-    def make(method: str, **kw) -> StudyConfig:
+    def make(method: str, **kw) -> SearchConfig:
         kw.setdefault("out", str(tmp_path / method))
         kw.setdefault("workers", 0)
         kw.setdefault("references", False)
         kw.setdefault("progress", False)
         kw.setdefault("bed_seeds", (0,))
-        return StudyConfig(method=method, preset="tiny", cache_dir=bed_cache, **kw)
+        return SearchConfig(method=method, preset="tiny", cache_dir=bed_cache, **kw)
 
     return make

@@ -11,11 +11,11 @@ import csv
 import pytest
 
 from agents import bodies
-from agents.config import StudyConfig
+from agents.config import SearchConfig
 from agents.evaluator import Evaluator
 from agents.scoring import Candidate
+from agents.search import DesignSearch
 from agents.store import ResultsStore
-from agents.study import Study
 from agents.worker import design_fields
 from shake_env.design import Design
 
@@ -57,7 +57,7 @@ def sims(monkeypatch):
 
 def config(tmp_path, **kw):
     kw.setdefault("bed_seeds", (0, 1))
-    return StudyConfig(method="random", preset="tiny", out=str(tmp_path / "study"), workers=0, budget=3,
+    return SearchConfig(method="random", preset="tiny", out=str(tmp_path / "study"), workers=0, budget=3,
                        references=False, progress=False, plots=False, **kw)
 
 
@@ -67,10 +67,10 @@ def cands():
 
 
 def test_same_body_costs_one_simulation_per_bed_and_is_listed_once(tmp_path, sims):
-    with Study(config(tmp_path)) as study:
-        scores = study.evaluate(cands())
-        study.record(scores)
-        result = study.finish()
+    with DesignSearch(config(tmp_path)) as search:
+        scores = search.evaluate(cands())
+        search.record(scores)
+        result = search.finish()
     assert len(sims) == 2 * 2  # A and C on two beds; B ran nothing
     assert sorted({t["candidate_id"] for t in sims}) == ["random-0000", "random-0002"]
     assert scores[1].rows == scores[0].rows and scores[1].loss == scores[0].loss
@@ -90,8 +90,8 @@ def test_same_body_costs_one_simulation_per_bed_and_is_listed_once(tmp_path, sim
 
 def test_resume_reuses_the_body_of_rows_stored_without_a_key(tmp_path, sims):
     cfg = config(tmp_path)
-    with Study(cfg) as study:
-        study.evaluate(cands()[:1])  # A alone, on both beds
+    with DesignSearch(cfg) as search:
+        search.evaluate(cands()[:1])  # A alone, on both beds
     assert len(sims) == 2
     # an older results file: no sim_key column (the key is derived from the design fields)
     path = tmp_path / "study" / "results.csv"
@@ -103,11 +103,11 @@ def test_resume_reuses_the_body_of_rows_stored_without_a_key(tmp_path, sims):
         w.writeheader()
         w.writerows(rows)
     assert "sim_key" not in ResultsStore(path).rows[0]
-    with Study(cfg) as study:
-        scores = study.evaluate(cands())
+    with DesignSearch(cfg) as search:
+        scores = search.evaluate(cands())
     assert len(sims) == 2 + 2  # only C ran: A's rows are its own, B's are A's
     assert [r["eval_id"] for r in scores[1].rows] == ["random-0000/s0", "random-0000/s1"]
-    assert study.evaluator.stored_rows(cands()[1]) == scores[1].rows
+    assert search.evaluator.stored_rows(cands()[1]) == scores[1].rows
 
 
 def test_same_body_in_flight_is_waited_for(tmp_path, sims):

@@ -131,20 +131,20 @@ def _fake_evaluate_task(task: dict) -> dict:
 
 
 def _study_driver(out: str, cache_dir: str, start, loser_done, report) -> None:
-    """A real design study (``run_study``, random search, 2 designs) whose simulations are stand-ins."""
+    """A real design search (``run_search``, random search, 2 designs) whose simulations are stand-ins."""
     import agents.evaluator
-    from agents import StudyConfig, run_study
+    from agents import SearchConfig, run_search
 
     def slow_fake(task: dict) -> dict:
         loser_done.wait(HOLD_S)  # runs only in the driver that holds the folder
         return _fake_evaluate_task(task)
 
     agents.evaluator.evaluate_task = slow_fake
-    config = StudyConfig(method="random", preset="tiny", out=out, workers=0, budget=2, references=False,
+    config = SearchConfig(method="random", preset="tiny", out=out, workers=0, budget=2, references=False,
                          progress=False, plots=False, bed_seeds=(0,), cache_dir=cache_dir)
     start.wait()
     try:
-        result = run_study(config)
+        result = run_search(config)
     except FolderBusy as exc:
         report.put(("busy", os.getpid(), exc.pid, str(exc)))
         return
@@ -184,14 +184,14 @@ def test_lock_file_of_a_killed_driver_does_not_block(tmp_path, held_elsewhere):
 
 
 def test_refused_drivers_write_nothing(tiny, tmp_path, held_elsewhere):
-    from agents.study import Study
+    from agents.search import DesignSearch
     from studies.ladder import backfill_bed_digests, run_ladder
     from studies.screen import run_screen
 
     folder = tmp_path / "busy"
     proc = held_elsewhere(folder)
     before = (folder / LOCK_NAME).read_bytes()
-    for call in (lambda: Study(tiny("random", budget=1, out=str(folder))),
+    for call in (lambda: DesignSearch(tiny("random", budget=1, out=str(folder))),
                  lambda: run_ladder(["fast-4s"], gammas=(1.0,), seeds=[0], out=folder, progress=False),
                  lambda: run_screen(folder, trajectories=1, seeds=[0], progress=False),
                  lambda: backfill_bed_digests(folder, progress=False)):
@@ -202,7 +202,7 @@ def test_refused_drivers_write_nothing(tiny, tmp_path, held_elsewhere):
         assert (folder / LOCK_NAME).read_bytes() == before  # the holder's name is kept
     proc.kill()
     proc.wait(timeout=30)
-    with Study(tiny("random", budget=1, out=str(folder))):  # the next driver takes the folder over
+    with DesignSearch(tiny("random", budget=1, out=str(folder))):  # the next driver takes the folder over
         assert (folder / "study.json").exists()
     assert not (folder / LOCK_NAME).exists()
 

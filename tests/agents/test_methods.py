@@ -6,9 +6,9 @@ import math
 
 import numpy as np
 import pytest
-from study_helpers import interrupted_copy, record_evaluations
+from search_helpers import interrupted_copy, record_evaluations
 
-from agents import run_study
+from agents import run_search
 from agents.common import ResultsStore
 
 
@@ -37,14 +37,14 @@ def _check_study(result, config):
                          [("cma", {"popsize": 2}), ("tpe", {}), ("grid", {"grid_levels": 2})])
 def test_method_end_to_end(tiny, method, kw):
     config = tiny(method, budget=2, **kw)
-    result = run_study(config)
+    result = run_search(config)
     _check_study(result, config)
     assert (result.out_dir / "trace.png").stat().st_size > 0
 
 
 def test_random_with_references_table_and_plots(tiny):
     config = tiny("random", budget=2, references=True, rerun_best=True)
-    result = run_study(config)
+    result = run_search(config)
     _check_study(result, config)
     assert result.recording is not None and result.recording.stat().st_size > 0  # best design's run
     assert [s.candidate.candidate_id for s in result.references] == ["ref-no_ring", "ref-ring"]
@@ -55,7 +55,7 @@ def test_random_with_references_table_and_plots(tiny):
 
 def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
     config = tiny("nsga2", budget=3, popsize=2, workers=2)
-    result = run_study(config)
+    result = run_search(config)
     _check_study(result, config)
     assert {r["pid"] for r in ResultsStore(result.results_path).rows} - {__import__("os").getpid()}
     pts = np.array([s.objective_values(config.objectives) for s in result.scores if s.ok])
@@ -68,31 +68,31 @@ def test_nsga2_process_pool_pareto_front_is_non_dominated(tiny):
 
 
 def test_resume_skips_finished_and_cma_replays_the_same_trajectory(tiny, monkeypatch, tmp_path):
-    full = run_study(tiny("cma", budget=4, popsize=2, out=str(tmp_path / "full")))
+    full = run_search(tiny("cma", budget=4, popsize=2, out=str(tmp_path / "full")))
     # an interrupted study: the same folder with the last finished simulation lost
     part = interrupted_copy(full.out_dir, tmp_path / "part")
     calls = record_evaluations(monkeypatch)
-    resumed = run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
+    resumed = run_search(tiny("cma", budget=4, popsize=2, out=str(part)))
     assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
     a = [s.candidate.action for s in full.scores]
     b = [s.candidate.action for s in resumed.scores]
     assert all(np.array_equal(x, y) for x, y in zip(a, b, strict=True))
     assert [s.loss for s in full.scores] == [s.loss for s in resumed.scores]  # deterministic sims
     calls.clear()
-    run_study(tiny("cma", budget=4, popsize=2, out=str(part)))
+    run_search(tiny("cma", budget=4, popsize=2, out=str(part)))
     assert calls == []  # a finished study runs nothing
 
 
 def test_optuna_resume_reevaluates_interrupted_trial_and_extends(tiny, monkeypatch):
     import optuna
 
-    first = run_study(tiny("tpe", budget=2))
+    first = run_search(tiny("tpe", budget=2))
     storage = f"sqlite:///{(first.out_dir / 'optuna.db').resolve()}"
     ostudy = optuna.load_study(study_name="tpe", storage=storage)
     dists = {f"a{i}": optuna.distributions.FloatDistribution(-1.0, 1.0) for i in range(5)}
     stale = ostudy.ask(dists)  # a trial an interrupt left RUNNING, its simulation never stored
     calls = record_evaluations(monkeypatch)
-    resumed = run_study(tiny("tpe", budget=3))
+    resumed = run_search(tiny("tpe", budget=3))
     assert calls == [f"tpe-t{stale.number:04d}/s0"]  # the stale trial ran under its own number, nothing else
     states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
     assert len(states) == 3 and all(s.is_finished() for s in states)
@@ -120,7 +120,7 @@ def test_gp_method_end_to_end(tiny):
     import optuna
 
     config = tiny("gp", budget=4)  # 2 random start-up trials, then 2 proposed by the Gaussian process
-    result = run_study(config)
+    result = run_search(config)
     _check_study(result, config)
     ostudy = optuna.load_study(study_name="gp", storage=f"sqlite:///{result.out_dir / 'optuna.db'}")
     assert len([t for t in ostudy.get_trials() if t.state.is_finished()]) == 4

@@ -5,9 +5,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from study_helpers import interrupted_copy, record_evaluations
+from search_helpers import interrupted_copy, record_evaluations
 
-from agents import StudyConfig, run_study
+from agents import SearchConfig, run_search
 from agents.racing import Race
 from agents.scoring import Candidate, Score
 from agents.store import ResultsStore
@@ -71,16 +71,16 @@ def test_no_racing_runs_every_bed():
 
 def test_racing_settings_are_checked():
     with pytest.raises(ValueError, match="racing must be one of"):
-        StudyConfig(method="cma", racing="fastest")
+        SearchConfig(method="cma", racing="fastest")
     with pytest.raises(ValueError, match="nsga2"):
-        StudyConfig(method="nsga2", racing="halving")
+        SearchConfig(method="nsga2", racing="halving")
     with pytest.raises(ValueError, match="racing_min_beds"):
-        StudyConfig(method="cma", racing="halving", racing_min_beds=1)
+        SearchConfig(method="cma", racing="halving", racing_min_beds=1)
 
 
 def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_path):
     kw = dict(budget=4, popsize=4, bed_seeds=(0, 1, 2), racing="halving", references=True, plots=False)
-    full = run_study(tiny("cma", out=str(tmp_path / "full"), **kw))
+    full = run_search(tiny("cma", out=str(tmp_path / "full"), **kw))
     n_rows = len(ResultsStore(full.results_path).rows)
     beds = {s.candidate.candidate_id: len(s.rows) for s in full.scores}
     assert n_rows == 2 * 3 + sum(beds.values())  # references on every bed, designs as raced
@@ -91,7 +91,7 @@ def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_
     # interrupted: the last stored simulation is lost
     part = interrupted_copy(full.out_dir, tmp_path / "part")
     calls = record_evaluations(monkeypatch)
-    resumed = run_study(tiny("cma", out=str(part), **kw))
+    resumed = run_search(tiny("cma", out=str(part), **kw))
     assert calls == [ResultsStore(full.results_path).rows[-1]["eval_id"]]  # only the lost one ran
     assert {s.candidate.candidate_id: len(s.rows) for s in resumed.scores} == beds  # same decisions
     assert [s.loss for s in resumed.scores] == [s.loss for s in full.scores]
@@ -100,7 +100,7 @@ def test_raced_study_resumes_without_losing_or_repeating(tiny, monkeypatch, tmp_
 def test_tpe_racing_prunes_and_counts(tiny):
     import optuna
 
-    res = run_study(tiny("tpe", budget=5, bed_seeds=(0, 1, 2), racing="halving", references=False,
+    res = run_search(tiny("tpe", budget=5, bed_seeds=(0, 1, 2), racing="halving", references=False,
                          plots=False))
     storage = f"sqlite:///{(res.out_dir / 'optuna.db').resolve()}"
     states = [t.state for t in optuna.load_study(study_name="tpe", storage=storage).get_trials()]
@@ -115,10 +115,10 @@ def test_tpe_racing_resume_keeps_the_beds_each_trial_raced(tiny, monkeypatch):
     import optuna
 
     kw = dict(bed_seeds=(0, 1, 2), racing="halving", references=False, plots=False)
-    first = run_study(tiny("tpe", budget=3, **kw))
+    first = run_search(tiny("tpe", budget=3, **kw))
     before = {s.candidate.candidate_id: len(s.rows) for s in first.scores}
     calls = record_evaluations(monkeypatch)
-    resumed = run_study(tiny("tpe", budget=4, **kw))
+    resumed = run_search(tiny("tpe", budget=4, **kw))
     after = {s.candidate.candidate_id: len(s.rows) for s in resumed.scores}
     assert {k: after[k] for k in before} == before  # earlier trials keep the beds they raced
     assert all(c.startswith("tpe-t0003/") for c in calls)  # only the new trial ran

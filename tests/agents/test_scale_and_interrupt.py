@@ -11,7 +11,7 @@ from pathlib import Path
 
 import pytest
 
-from agents import run_study
+from agents import run_search
 from agents.common import ResultsStore
 
 
@@ -20,9 +20,9 @@ def test_dask_local_cluster(tiny, tmp_path):
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None,
                                   local_directory=str(tmp_path / "dask")) as cluster, \
             distributed.Client(cluster) as client:
-        result = run_study(tiny("random", budget=2), client=client)
+        result = run_search(tiny("random", budget=2), client=client)
         # the CLI's path (--scheduler tcp://...), resuming the same study with one more design
-        result = run_study(tiny("random", budget=3, scheduler=cluster.scheduler_address))
+        result = run_search(tiny("random", budget=3, scheduler=cluster.scheduler_address))
         worker_pids = set(client.run(os.getpid).values())
     rows = ResultsStore(result.results_path).rows
     assert len(rows) == 3 and all(r["status"] in ("ok", "failed") for r in rows)
@@ -56,7 +56,7 @@ def test_interrupted_cli_study_keeps_rows_and_resumes(tiny, bed_cache, tmp_path)
     assert "resume" in err
     done = ResultsStore(results).rows
     assert 1 <= len(done) < 3 and all(r["status"] == "ok" for r in done), done
-    result = run_study(tiny("random", budget=3, seed=5, out=str(out), plots=False))
+    result = run_search(tiny("random", budget=3, seed=5, out=str(out), plots=False))
     rows = ResultsStore(results).rows
     assert len(rows) == 3 and rows[: len(done)] == done  # finished rows kept, not recomputed
     assert [s.candidate.candidate_id for s in result.scores] == ["random-0000", "random-0001", "random-0002"]

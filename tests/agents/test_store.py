@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from agents.common import ResultsStore, StudyConfig, check_study_folder, pareto_front
+from agents.common import ResultsStore, SearchConfig, check_study_folder, pareto_front
 
 
 def test_store_round_trip_and_reload(tmp_path):
@@ -52,25 +52,25 @@ def test_pareto_front_matches_brute_force():
                                          ({"objectives": ("a",)}, "objectives")])
 def test_config_rejects_bad_values(kw, word):
     with pytest.raises(ValueError, match=word):
-        StudyConfig(**kw)
+        SearchConfig(**kw)
 
 
 def test_folder_of_another_study_is_refused(tmp_path):
-    check_study_folder(tmp_path, StudyConfig(method="cma", seed=1).resume_dict())
+    check_study_folder(tmp_path, SearchConfig(method="cma", seed=1).resume_dict())
     # the budget may grow
-    check_study_folder(tmp_path, StudyConfig(method="cma", seed=1, budget=99).resume_dict())
+    check_study_folder(tmp_path, SearchConfig(method="cma", seed=1, budget=99).resume_dict())
     with pytest.raises(ValueError, match="seed"):
-        check_study_folder(tmp_path, StudyConfig(method="cma", seed=2).resume_dict())
+        check_study_folder(tmp_path, SearchConfig(method="cma", seed=2).resume_dict())
 
 
 def test_unknown_preset_is_refused_before_the_study(tmp_path, capsys):
     import pytest
 
-    from agents import StudyConfig
+    from agents import SearchConfig
     from shake_cli import main as cli_main
 
     with pytest.raises(ValueError, match="unknown preset 'nope'"):
-        StudyConfig(method="random", preset="nope")
+        SearchConfig(method="random", preset="nope")
     out = tmp_path / "s"
     args = ["optimize", "--method", "random", "--preset", "nope", "--budget", "1", "--out", str(out)]
     assert cli_main(args) == 2

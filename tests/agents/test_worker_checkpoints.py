@@ -69,7 +69,7 @@ def test_a_foreign_checkpoint_is_dropped_and_the_evaluation_starts_over(bed_cach
     _same(row, reference)
 
 
-def test_study_tasks_checkpoint_into_the_study_folder(tiny):
+def test_search_tasks_checkpoint_into_the_search_folder(tiny):
     from agents.common import Candidate, Evaluator, ResultsStore
 
     cfg = tiny("random")

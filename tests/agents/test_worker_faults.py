@@ -141,22 +141,22 @@ def _study_task(task: dict) -> dict:
 
 
 def test_study_goes_on_after_worker_faults(tmp_path, monkeypatch, capfd):
-    from agents.config import StudyConfig
+    from agents.config import SearchConfig
     from agents.scoring import Candidate
+    from agents.search import DesignSearch
     from agents.store import ResultsStore
-    from agents.study import Study
     from shake_env.design import Design
 
     monkeypatch.setattr("agents.evaluator.evaluate_task", _study_task)
-    cfg = StudyConfig(method="random", preset="tiny", out=str(tmp_path / "study"), workers=2, budget=3,
+    cfg = SearchConfig(method="random", preset="tiny", out=str(tmp_path / "study"), workers=2, budget=3,
                       references=False, progress=False, plots=False, bed_seeds=(0,),
                       cache_dir=str(tmp_path))
     cands = [Candidate("kill-once", Design.no_ring(), method="random"),
              Candidate("kill-always", Design.ring(), method="random"),
              Candidate("fine", Design(aspect_ratio=1.0, leg_height_mm=4.0, leg_width_mm=3.0),
                        method="random")]
-    with Study(cfg) as study:
-        scores = study.evaluate(cands)
+    with DesignSearch(cfg) as search:
+        scores = search.evaluate(cands)
     assert [s.ok for s in scores] == [True, False, True]
     rows = {r["eval_id"]: r for r in ResultsStore(tmp_path / "study" / "results.csv").rows}
     assert rows["kill-once/s0"]["status"] == "ok" and rows["fine/s0"]["status"] == "ok"

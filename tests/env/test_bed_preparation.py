@@ -42,7 +42,6 @@ def test_pour_settings_key_the_bed():
 
 def test_a_glued_floor_keys_the_bed_and_the_checkpoint_on_the_same_grains(tmp_path):
     from shake_env.checkpoint import inputs
-    from shake_env.reward import RewardConfig
 
     glued = TINY.replace(name="tiny-glued", glued_floor=True, extra={bed_cache.BED_FROM: TINY})
     flat = glued.replace(glued_floor=False)
@@ -52,7 +51,7 @@ def test_a_glued_floor_keys_the_bed_and_the_checkpoint_on_the_same_grains(tmp_pa
     assert bed_cache.bed_digest(glued, 0, tmp_path) == bed_cache.bed_digest(flat, 0, tmp_path)  # same grains
     sc = shake_env.scenarios.get_scenario("study-gamma-1")
     d = Design.no_ring()
-    ins = [inputs(d, sc, 0, p, 200.0, 80.0, RewardConfig())["preset_settings"] for p in (flat, glued)]
+    ins = [inputs(d, sc, 0, p, 200.0, 80.0)["preset_settings"] for p in (flat, glued)]
     assert "glued_floor" not in ins[0] and ins[1]["glued_floor"] is True  # flat: inputs as they were
 
 

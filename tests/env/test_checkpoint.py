@@ -260,7 +260,7 @@ def test_a_damaged_checkpoint_warns_and_the_run_starts_over(beds, reference, tmp
 
 
 def test_a_signal_that_meets_a_topple_resumes_to_the_toppled_result(beds, tmp_path, monkeypatch):
-    ev = importlib.import_module("shake_env.evaluate")  # the module, not the package's function
+    ev = importlib.import_module("shake_env.stages")  # where the shaking looks for side walls
 
     def topple_at_third_sample(send: bool):
         n = [0]

@@ -113,7 +113,7 @@ def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
     import gymnasium as gym
 
     import shake_env
-    from agents.study import design_from_action
+    from agents.search import design_from_action
     from shake_env.spaces import PRESET_ASPECT_RATIO, ActionSpace
 
     assert inspect.signature(evaluate).parameters["topple_deg"].default == shake_env.TOPPLE_DEG
@@ -137,19 +137,19 @@ def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
     import gymnasium as gym
 
     import shake_env
-    from agents.config import StudyConfig
+    from agents.config import SearchConfig
     from agents.sb3_train import TrainConfig
     from shake_cli import build_parser
     from shake_env.env import FoundationDesignEnv
     from shake_env.evaluate import run_evaluation
     from shake_env.spaces import PRESET_ASPECT_RATIO
-    from studies.bench import BenchConfig
+    from studies.method_comparison import ComparisonConfig
 
     default = shake_env.DEFAULT_PRESET
     assert default in shake_env.PRESETS
     for fn in (evaluate, run_evaluation, FoundationDesignEnv):
         assert inspect.signature(fn).parameters["preset"].default == default, fn
-    assert StudyConfig().preset == TrainConfig().preset == BenchConfig().preset == default
+    assert SearchConfig().preset == TrainConfig().preset == ComparisonConfig().preset == default
     parser = build_parser()
     for argv in (["optimize", "--method", "cma"], ["evaluate"], ["prepare-beds"]):
         assert parser.parse_args(argv).preset == default, argv

@@ -1,4 +1,4 @@
-"""The tasks in the study machinery (StudyConfig.task): the action space searched, the reward, the robust
+"""The tasks in the study machinery (SearchConfig.task): the action space searched, the reward, the robust
 task's per-bed scenario draw (common random numbers, the env's draw contract), resume refusals."""
 
 from __future__ import annotations
@@ -7,15 +7,15 @@ import json
 
 import numpy as np
 import pytest
-from study_helpers import fake_simulations
+from search_helpers import fake_simulations
 
 import shake_env
-from agents import METHODS, StudyConfig, run_study
+from agents import METHODS, SearchConfig, run_search
 from agents.bodies import design_from_row
 from agents.common import ResultsStore
 from agents.config import check_study_folder
 from agents.scoring import Candidate
-from agents.study import Study, action_dim, design_from_action
+from agents.search import DesignSearch, action_dim, design_from_action
 from shake_env import Design, GivenBuildingSpace
 from shake_env.env import FoundationDesignEnv
 from shake_env.tasks import MATERIAL_WEIGHT, ROBUST_SCENARIOS, draw_scenario
@@ -28,28 +28,28 @@ def _is_given_building(design: Design) -> bool:
 
 
 def test_task_names_are_checked_and_decide_the_action_space():
-    assert StudyConfig().task == StudyConfig(task="shake_env/FoundationDesign-v0").task \
+    assert SearchConfig().task == SearchConfig(task="shake_env/FoundationDesign-v0").task \
         == "shake_env/FoundationDesign-v0"
-    assert StudyConfig(task=GIVEN).task == "shake_env/GivenBuilding-v0"
+    assert SearchConfig(task=GIVEN).task == "shake_env/GivenBuilding-v0"
     with pytest.raises(ValueError, match="known tasks: FoundationDesign-v0, GivenBuilding-v0"):
-        StudyConfig(task="GivenBuilding-v1")
+        SearchConfig(task="GivenBuilding-v1")
     assert action_dim() == action_dim("FoundationDesign-v0", "tiny") == 5
     assert action_dim(GIVEN, "tiny") == action_dim("GivenBuildingRobust-v0") == 4
     a = np.array([-1 / 3, 0.0, -1.0, -0.25])
     assert design_from_action(a, "tiny", GIVEN) == Design.ring() == GivenBuildingSpace().to_design(a)
     assert design_from_action([0, 0, 0, -0.9], "tiny", GIVEN) == Design.no_ring()
     # the robust task fixes its scenarios: unset takes them, another one is refused
-    assert StudyConfig(task="GivenBuildingRobust-v0").scenario_names == ROBUST_SCENARIOS
+    assert SearchConfig(task="GivenBuildingRobust-v0").scenario_names == ROBUST_SCENARIOS
     with pytest.raises(ValueError, match="fixes the scenario 'study-gamma-range,kanai-tajimi-range'"):
-        StudyConfig(task="GivenBuildingRobust-v0", scenario="study-gamma-1.0")
-    assert StudyConfig(task=GIVEN, scenario="study-gamma-0.5").scenario == "study-gamma-0.5"
+        SearchConfig(task="GivenBuildingRobust-v0", scenario="study-gamma-1.0")
+    assert SearchConfig(task=GIVEN, scenario="study-gamma-0.5").scenario == "study-gamma-0.5"
 
 
 @pytest.mark.parametrize("method", METHODS)
 def test_every_method_searches_the_given_building_space(tiny, monkeypatch, method):
     fake_simulations(monkeypatch)  # the search, not the physics: no DEM
     config = tiny(method, task=GIVEN, budget=3, popsize=2, plots=False)
-    result = run_study(config)
+    result = run_search(config)
     assert len(result.scores) == 3
     for score in result.scores:
         assert np.asarray(score.candidate.action).shape == (4,)
@@ -61,7 +61,7 @@ def test_every_method_searches_the_given_building_space(tiny, monkeypatch, metho
 
 def test_a_given_building_study_runs_the_building_on_legs(tiny):
     config = tiny("random", task=GIVEN, budget=2, seed=1)
-    result = run_study(config)
+    result = run_search(config)
     rows = ResultsStore(result.results_path).rows
     assert len(rows) == 2 and all(r["status"] == "ok" for r in rows)
     for r in rows:
@@ -74,8 +74,8 @@ def test_a_given_building_study_runs_the_building_on_legs(tiny):
 def test_material_reward_is_the_tilt_sink_reward_minus_material_for_the_same_simulation(tiny, tmp_path):
     rows = {}
     for task in (GIVEN, "GivenBuildingMaterial-v0"):
-        with Study(tiny("random", task=task, budget=1, out=str(tmp_path / task))) as study:
-            (score,) = study.evaluator.evaluate([Candidate("ring", Design.ring(), method="named")])
+        with DesignSearch(tiny("random", task=task, budget=1, out=str(tmp_path / task))) as search:
+            (score,) = search.evaluator.evaluate([Candidate("ring", Design.ring(), method="named")])
             rows[task] = score.rows[0]
     plain, material = rows[GIVEN], rows["GivenBuildingMaterial-v0"]
     assert plain["sim_key"] == material["sim_key"]  # the weights do not change the simulation
@@ -91,8 +91,8 @@ def test_the_robust_draw_is_common_to_designs_per_bed_and_is_the_envs(tiny, monk
     config = tiny("random", task="GivenBuildingRobust-v0", budget=1, bed_seeds=(100, 101, 102, 103))
     cands = [Candidate("ring", Design.ring(), method="named"),
              Candidate("bare", Design.no_ring(), method="named")]
-    with Study(config) as study:
-        scores = study.evaluator.evaluate(cands)
+    with DesignSearch(config) as search:
+        scores = search.evaluator.evaluate(cands)
     by = {(c["design"] == Design.ring(), c["seed"]): c["scenario"] for c in calls}
     for s in config.bed_seeds:
         assert by[True, s] == by[False, s] == draw_scenario(ROBUST_SCENARIOS, s)  # one draw per bed
@@ -117,8 +117,8 @@ def test_the_robust_draw_is_common_to_designs_per_bed_and_is_the_envs(tiny, monk
 
 def test_the_robust_worker_runs_the_drawn_scenario(tiny):
     config = tiny("random", task="GivenBuildingRobust-v0", budget=1, bed_seeds=(1,))
-    with Study(config) as study:
-        (score,) = study.evaluator.evaluate([Candidate("ring", Design.ring(), method="named")])
+    with DesignSearch(config) as search:
+        (score,) = search.evaluator.evaluate([Candidate("ring", Design.ring(), method="named")])
     row, d = score.rows[0], draw_scenario(ROBUST_SCENARIOS, 1)
     assert row["status"] == "ok" and d.kind == "sinusoid"
     assert row["scenario_gamma"] == d.gamma == pytest.approx(row["peak_accel_g"])
@@ -131,8 +131,8 @@ def test_a_folder_without_task_is_a_foundation_design_study(tiny):
     check_study_folder(old.out_dir, identity)
     with pytest.raises(ValueError,
                        match="task='shake_env/FoundationDesign-v0', not 'shake_env/GivenBuilding-v0'"):
-        Study(tiny("random", budget=1, task=GIVEN))
-    Study(tiny("random", budget=1)).evaluator.close()  # the same study resumes
+        DesignSearch(tiny("random", budget=1, task=GIVEN))
+    DesignSearch(tiny("random", budget=1)).evaluator.close()  # the same study resumes
 
 
 def test_optimize_and_train_take_a_task(monkeypatch, tmp_path, capsys):
@@ -152,12 +152,12 @@ def test_a_study_whose_candidates_name_their_scenarios_checks_those_names(tiny, 
     # a study's scenario is checked against shake_env.SCENARIOS, unless its candidates name their
     # own (a campaign's, one per Gamma): then each candidate's name is checked as it starts
     with pytest.raises(ValueError, match="unknown scenario 'study-gamma-campaign'"):
-        StudyConfig(method="random", scenario="study-gamma-campaign")
+        SearchConfig(method="random", scenario="study-gamma-campaign")
     config = tiny("random", scenario="study-gamma-campaign", scenario_from_candidates=True, budget=1,
                   references=False, out=str(tmp_path / "c"))
-    with Study(config) as study:
+    with DesignSearch(config) as search:
         with pytest.raises(ValueError, match="names no scenario"):
-            study.evaluator.start([Candidate("ring", Design.ring(), method="named")])
+            search.evaluator.start([Candidate("ring", Design.ring(), method="named")])
         with pytest.raises(ValueError, match="unknown scenario 'quake'"):
-            study.evaluator.start([Candidate("bare", Design.no_ring(), method="named",
+            search.evaluator.start([Candidate("bare", Design.no_ring(), method="named",
                                              extra={"scenario": "quake"})])

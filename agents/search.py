@@ -1,4 +1,4 @@
-"""The study driver shared by every method: folder, results file, evaluator, references."""
+"""The design search shared by every method: folder, results file, evaluator, references."""
 
 from __future__ import annotations
 
@@ -8,13 +8,13 @@ from typing import Any
 
 import numpy as np
 
-from .config import DEFAULT_TASK, StudyConfig, check_study_folder
+from .config import DEFAULT_TASK, SearchConfig, check_study_folder
 from .evaluator import Evaluator
 from .folder_lock import FolderLock
 from .pool import EvalPool
 from .racing import Race
-from .report import finish_study
-from .scoring import Candidate, Score, StudyResult
+from .report import finish_search
+from .scoring import Candidate, Score, SearchResult
 from .store import ResultsStore
 
 
@@ -59,18 +59,18 @@ def reference_candidates() -> list[Candidate]:
 
 
 # --------------------------------------------------------------------------------------------
-# the study driver shared by every method
+# the design search shared by every method
 # --------------------------------------------------------------------------------------------
-class Study:
-    """A study folder with its results file and evaluator; use as a context manager.
+class DesignSearch:
+    """A design search: its folder, results file and evaluator; use as a context manager.
 
     The folder is locked (:class:`~agents.folder_lock.FolderLock`) from construction until the
     ``with`` block ends: a second driver on it, in another process, gets
-    :class:`~agents.folder_lock.FolderBusy` before it writes anything. A ``Study`` not used as
+    :class:`~agents.folder_lock.FolderBusy` before it writes anything. A ``DesignSearch`` not used as
     a context manager holds its folder until the process ends.
 
     Args:
-        config: the study.
+        config: the search.
         client: an optional ``dask.distributed.Client`` to evaluate on.
         identity: extra fields that must match on resume (besides :data:`RESUME_KEYS`).
 
@@ -78,7 +78,7 @@ class Study:
         FolderBusy: another process is writing to ``config.out_dir``.
     """
 
-    def __init__(self, config: StudyConfig, client=None, identity: dict[str, Any] | None = None):
+    def __init__(self, config: SearchConfig, client=None, identity: dict[str, Any] | None = None):
         self.config = config
         self.out = config.out_dir
         self._lock = FolderLock(self.out).acquire()  # first: a refused driver writes nothing
@@ -88,7 +88,7 @@ class Study:
             self._lock.release()
             raise
 
-    def _open(self, config: StudyConfig, client, identity: dict[str, Any] | None) -> None:
+    def _open(self, config: SearchConfig, client, identity: dict[str, Any] | None) -> None:
         """Check or write ``study.json``, load the results file, make the evaluator (folder locked)."""
         check_study_folder(self.out, {**config.resume_dict(), **(identity or {})})
         self.store = ResultsStore(self.out / "results.csv")
@@ -105,9 +105,9 @@ class Study:
 
             warnings.warn(f"racing='wilcoxon' with {len(config.bed_seeds)} beds cannot stop a design before "
                           "its last bed (the exact test needs 4 beds for p < 0.1): use >= 5 beds or "
-                          "racing='halving'", stacklevel=3)  # the caller of Study()
+                          "racing='halving'", stacklevel=3)  # the caller of DesignSearch()
 
-    def __enter__(self) -> Study:
+    def __enter__(self) -> DesignSearch:
         return self
 
     def __exit__(self, exc_type, exc, tb) -> None:
@@ -142,8 +142,8 @@ class Study:
         """Add finished search candidates, in proposal order."""
         self.scores.extend(scores)
 
-    def finish(self) -> StudyResult:
+    def finish(self) -> SearchResult:
         """Table of best designs next to the references, plots, optional rerun recording."""
         self.evaluator.close()
         racing = self.race.summary(self.scores) if self.race.active else ""
-        return finish_study(self.config, self.out, self.store.path, self.scores, self.references, racing)
+        return finish_search(self.config, self.out, self.store.path, self.scores, self.references, racing)

@@ -2,15 +2,15 @@
 
 Resumable: run the same command again and it skips what is done.
 
-    python examples/cmaes_study.py --budget 16 --workers 2
-    SMOKE_TEST=1 python examples/cmaes_study.py            # tiny preset, 2 designs
+    python examples/cmaes_search.py --budget 16 --workers 2
+    SMOKE_TEST=1 python examples/cmaes_search.py            # tiny preset, 2 designs
 """
 
 import argparse
 import os
 
 import shake_env
-from agents import StudyConfig, run_study
+from agents import SearchConfig, run_search
 
 SMOKE_TEST = bool(os.environ.get("SMOKE_TEST"))
 
@@ -25,10 +25,10 @@ def main() -> None:
     parser.add_argument("--seed", type=int, default=0)
     parser.add_argument("--out", default="runs/example-cmaes")
     args = parser.parse_args()
-    config = StudyConfig(method="cma", preset=args.preset, scenario=args.scenario, budget=args.budget,
+    config = SearchConfig(method="cma", preset=args.preset, scenario=args.scenario, budget=args.budget,
                          popsize=args.popsize, workers=args.workers, seed=args.seed,
                          out=f"{args.out}-{args.preset}")
-    result = run_study(config)
+    result = run_search(config)
     print(result.table)
     print("figures:", *result.figures)
 

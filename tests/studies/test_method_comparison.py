@@ -6,13 +6,13 @@ import pytest
 
 import dem
 from agents.store import ResultsStore
-from studies.bench import BenchConfig, main, run
+from studies.method_comparison import ComparisonConfig, main, run
 from studies.task_report import bench_provenance, provenance_text
 
 
-def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
+def test_method_comparison_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
     # one method (the bench runs every method through the same loop), raced and not raced
-    cfg = BenchConfig(preset="tiny", methods=("random",), racing=("none", "halving"), budget=2,
+    cfg = ComparisonConfig(preset="tiny", methods=("random",), racing=("none", "halving"), budget=2,
                       popsize=2, bed_seeds=(0, 1, 2), held_out=(7, 8), workers=0, cache_dir=bed_cache,
                       out=str(tmp_path / "bench"), progress=False)
     res = run(cfg)
@@ -40,20 +40,20 @@ def test_bench_picks_are_rerun_on_held_out_beds(bed_cache, tmp_path):
     assert "held-out loss" in res["markdown"].read_text()
 
 
-def test_bench_refuses_overlapping_beds_and_unknown_methods(capsys):
+def test_method_comparison_refuses_overlapping_beds_and_unknown_methods(capsys):
     with pytest.raises(ValueError, match="held-out beds must be new"):
-        BenchConfig(bed_seeds=(0, 1), held_out=(1, 2))
+        ComparisonConfig(bed_seeds=(0, 1), held_out=(1, 2))
     with pytest.raises(ValueError, match="methods"):
-        BenchConfig(methods=("nsga2",))
+        ComparisonConfig(methods=("nsga2",))
     assert main(["--methods", "sgd"]) == 2
-    assert "studies.bench: error: methods" in capsys.readouterr().err
+    assert "studies.method_comparison: error: methods" in capsys.readouterr().err
 
 
-def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, monkeypatch):
-    # the bench's task logic on stand-in simulations (tests/study_helpers.py): no DEM, a few seconds
+def test_method_comparison_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, monkeypatch):
+    # the comparison's task logic on stand-in simulations (tests/search_helpers.py): no DEM, a few seconds
     import json as _json
 
-    from study_helpers import fake_simulations
+    from search_helpers import fake_simulations
 
     from shake_env.tasks import ROBUST_SCENARIOS, draw_scenario
     from studies.task_report import tasks_report
@@ -62,7 +62,7 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     common = {"preset": "tiny", "methods": ("cma",), "racing": ("none",), "budget": 2, "popsize": 2,
               "bed_seeds": (0, 1), "held_out": (7, 8, 9), "workers": 0, "cache_dir": bed_cache,
               "progress": False}
-    mat = run(BenchConfig(task="GivenBuildingMaterial-v0", pareto_budget=4, out=str(tmp_path / "m"),
+    mat = run(ComparisonConfig(task="GivenBuildingMaterial-v0", pareto_budget=4, out=str(tmp_path / "m"),
                           **common))
     prow = {r["point"]: r for r in mat["pareto"]}
     assert {"No-ring", "Ring"} <= set(prow) and len(prow) > 2
@@ -75,7 +75,7 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     held = ResultsStore(tmp_path / "m" / "held-out" / "results.csv").rows
     assert all(r["reward"] == pytest.approx(-r["loss_tilt_sink"] - r["reward_material"]) for r in held)
 
-    rob_cfg = BenchConfig(task="GivenBuildingRobust-v0", ppo_episodes=4, curve_every=2, ppo_n_steps=2,
+    rob_cfg = ComparisonConfig(task="GivenBuildingRobust-v0", ppo_episodes=4, curve_every=2, ppo_n_steps=2,
                           out=str(tmp_path / "r"), **common)
     rob = run(rob_cfg)
     assert [r["episodes"] for r in rob["curve"]] == [2, 4]
@@ -100,8 +100,8 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     assert (tmp_path / "r" / "ppo" / "snapshots" / "ppo-000006.zip").exists()
 
     docs = tmp_path / "tasks.md"
-    docs.write_text("# x\n\n<!-- reference-scores:begin (python -m studies.bench --tasks-report writes this "
-                    "part) -->\nold\n<!-- reference-scores:end -->\ntail\n")
+    docs.write_text("# x\n\n<!-- reference-scores:begin (python -m studies.method_comparison --tasks-report "
+                    "writes this part) -->\nold\n<!-- reference-scores:end -->\ntail\n")
     tasks_report(tmp_path, docs)
     text = docs.read_text()
     assert "\nold\n" not in text and text.endswith("tail\n") and "### GivenBuilding-v0\n\nNot run" in text
@@ -110,7 +110,7 @@ def test_bench_task_material_pareto_and_robust_ppo_curve(bed_cache, tmp_path, mo
     assert "cannot resolve" in text and _json.loads((tmp_path / "r" / "bench.json").read_text())["wall"]
 
 
-def test_bench_provenance_counts_each_simulation_once_and_names_old_rows(tmp_path):
+def test_method_comparison_provenance_counts_each_simulation_once_and_names_old_rows(tmp_path):
     a, b = ResultsStore(tmp_path / "a" / "results.csv"), ResultsStore(tmp_path / "b" / "results.csv")
     old = {"eval_id": "x", "finished_at": "t0", "pid": 1, "status": "ok"}  # before rows named them
     new = {"eval_id": "y", "finished_at": "t1", "pid": 2, "status": "ok", "engine": "e1", "machine": "m1"}

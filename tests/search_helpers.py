@@ -1,4 +1,4 @@
-"""Helpers of the study-resume tests (imported as ``study_helpers``, like ``naive``)."""
+"""Helpers of the study-resume tests (imported as ``search_helpers``, like ``naive``)."""
 
 from __future__ import annotations
 

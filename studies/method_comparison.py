@@ -1,11 +1,11 @@
 """Which search method should a user pick: each method's best design, re-run on held-out beds.
 
-    python -m studies.bench --preset fast --budget 8 --workers 2          # the table in docs/methods.md
-    python -m studies.bench --preset tiny --methods random,cma --budget 2  # a smoke run
-    python -m studies.bench --task GivenBuildingMaterial-v0               # a task's reference scores
-    python -m studies.bench --tasks-report --out-root runs                # docs/tasks.md's section
+    python -m studies.method_comparison --preset fast --budget 8 --workers 2  # the table in docs/methods.md
+    python -m studies.method_comparison --preset tiny --methods random,cma --budget 2         # a smoke run
+    python -m studies.method_comparison --task GivenBuildingMaterial-v0  # a task's reference scores
+    python -m studies.method_comparison --tasks-report --out-root runs   # docs/tasks.md's section
 
-Every (method, racing rule) pair runs one design study (:func:`agents.run_study`) of the task
+Every (method, racing rule) pair runs one design search (:func:`agents.run_search`) of the task
 (``--task``, default ``FoundationDesign-v0``: its action space, reward and scenario) with the same
 budget of designs on the same search beds (``bed_seeds``, common random numbers). Each study
 picks its best design (lowest mean loss among the designs that ran every bed); that design is
@@ -35,7 +35,7 @@ Outputs in ``out`` (default ``runs/bench-<task>-<preset>``): one study folder pe
 checkpoints, a snapshot per curve point) and the held-out runs skip what is stored. The
 references' search-bed runs are simulated once and shared by every study.
 
-The settings are a :class:`BenchConfig` (:mod:`studies.bench_config`, re-exported here).
+The settings are a :class:`ComparisonConfig` (:mod:`studies.method_comparison_config`, re-exported here).
 ``--tasks-report`` writes the "Reference scores" section of docs/tasks.md, between its marker
 comments, from the bench folders found under ``--out-root`` (:func:`studies.task_report.tasks_report`).
 """
@@ -51,9 +51,9 @@ from dataclasses import asdict
 from pathlib import Path
 from typing import Any
 
-from agents.config import DEFAULT_BED_SEEDS, StudyConfig, seed_list
+from agents.config import DEFAULT_BED_SEEDS, SearchConfig, seed_list
 
-from .bench_config import BENCH_METHODS, HELD_OUT, PARETO_OBJECTIVES, BenchConfig
+from .method_comparison_config import BENCH_METHODS, HELD_OUT, PARETO_OBJECTIVES, ComparisonConfig
 from .task_curve import (
     curve_targets,
     learning_curve,
@@ -64,10 +64,10 @@ from .task_curve import (
 from .task_report import bench_wall_s, tasks_report
 
 
-def _study_config(config: BenchConfig, method: str, racing: str, **kw) -> StudyConfig:
+def _search_config(config: ComparisonConfig, method: str, racing: str, **kw) -> SearchConfig:
     kw.setdefault("out", str(config.out_dir / f"{method}-{racing}"))
     kw.setdefault("budget", config.budget)
-    return StudyConfig(method=method, task=config.task, preset=config.preset, scenario=config.scenario,
+    return SearchConfig(method=method, task=config.task, preset=config.preset, scenario=config.scenario,
                        seed=config.seed, bed_seeds=config.bed_seeds, racing=racing, popsize=config.popsize,
                        workers=config.workers, cache_dir=config.cache_dir, plots=False, top=1,
                        progress=config.progress, **kw)
@@ -103,36 +103,36 @@ def _front(res) -> list:
     return sorted((bodies[i] for i in idx), key=lambda s: s.objective_values(PARETO_OBJECTIVES))
 
 
-def run(config: BenchConfig, client=None) -> dict[str, Any]:
+def run(config: ComparisonConfig, client=None) -> dict[str, Any]:
     """Run or resume the comparison; returns the table rows and the paths written."""
-    from agents import run_study
+    from agents import run_search
     from agents.report import add_intervals, markdown_table
     from agents.scoring import Candidate
-    from agents.study import Study, reference_candidates
+    from agents.search import DesignSearch, reference_candidates
 
     out = config.out_dir
     out.mkdir(parents=True, exist_ok=True)
     picks = []
     first: Path | None = None
 
-    def study(scfg: StudyConfig):
+    def search(scfg: SearchConfig):
         nonlocal first
         if first is not None:
             _share_references(first, scfg.out_dir)
-        res = run_study(scfg, client=client)
+        res = run_search(scfg, client=client)
         first = first or scfg.out_dir
         return res
 
     for method in config.methods:
         for racing in config.racing:
-            res = study(_study_config(config, method, racing))
+            res = search(_search_config(config, method, racing))
             picks.append({"method": method, "racing": racing, "designs": len(res.scores),
                           "best": _pick(res, len(config.bed_seeds)),
                           "search_sims": sum(len(s.rows) for s in res.scores)})
     front: list = []
     search_refs: dict[str, Any] = {}
     if config.pareto:
-        pres = study(_study_config(config, "nsga2", "none", budget=config.pareto_budget or config.budget,
+        pres = search(_search_config(config, "nsga2", "none", budget=config.pareto_budget or config.budget,
                                    objectives=PARETO_OBJECTIVES, out=str(out / "nsga2-pareto")))
         front = _front(pres)
         search_refs = {r.candidate.candidate_id: r for r in pres.references}
@@ -143,12 +143,12 @@ def run(config: BenchConfig, client=None) -> dict[str, Any]:
             matched = same[0]
         else:
             n = config.episodes // len(config.bed_seeds)
-            res = study(_study_config(config, "cma", "none", budget=n, out=str(out / "cma-matched")))
+            res = search(_search_config(config, "cma", "none", budget=n, out=str(out / "cma-matched")))
             matched = {"method": "cma-matched", "racing": "none", "designs": len(res.scores),
                        "best": _pick(res, len(config.bed_seeds)),
                        "search_sims": sum(len(s.rows) for s in res.scores)}
     # held-out beds: every pick and the references, on beds no study searched on
-    hcfg = StudyConfig(method="held-out", task=config.task, preset=config.preset, scenario=config.scenario,
+    hcfg = SearchConfig(method="held-out", task=config.task, preset=config.preset, scenario=config.scenario,
                        budget=max(1, len(picks)), bed_seeds=config.held_out, workers=config.workers,
                        cache_dir=config.cache_dir, out=str(out / "held-out"), progress=config.progress,
                        plots=False)
@@ -162,8 +162,8 @@ def run(config: BenchConfig, client=None) -> dict[str, Any]:
     front_cands = [Candidate(f"front-{s.candidate.candidate_id}", s.candidate.design, s.candidate.action,
                              "nsga2") for s in front]
     points: list[dict[str, Any]] = []
-    with Study(hcfg, client) as hstudy:
-        ev = hstudy.evaluator
+    with DesignSearch(hcfg, client) as held_search:
+        ev = held_search.evaluator
         refs = ev.evaluate(reference_candidates())
         held = dict(zip([c.candidate_id for c in cands], ev.evaluate(cands), strict=True))
         held_front = ev.evaluate(front_cands)
@@ -248,7 +248,7 @@ def _texts(r: dict[str, Any]) -> None:
     r["search_loss_text"] = f"{r['search_loss']:.3g}" if isinstance(r.get("search_loss"), float) else ""
 
 
-def _pareto_rows(front, held_front, refs, search_refs, config: BenchConfig) -> list[dict[str, Any]]:
+def _pareto_rows(front, held_front, refs, search_refs, config: ComparisonConfig) -> list[dict[str, Any]]:
     """One row per Pareto point (and No-ring, Ring): objectives on the search beds, losses held out."""
     from agents.stats import fmt_interval, interval
     from shake_env.tasks import get_task
@@ -273,7 +273,7 @@ def _pareto_rows(front, held_front, refs, search_refs, config: BenchConfig) -> l
     return out
 
 
-def _pareto_table(rows, config: BenchConfig) -> str:
+def _pareto_table(rows, config: ComparisonConfig) -> str:
     from agents.report import markdown_table
 
     n = len(config.held_out)
@@ -287,14 +287,15 @@ def _pareto_table(rows, config: BenchConfig) -> str:
 
 
 def main(argv: list[str] | None = None) -> int:
-    """``python -m studies.bench``."""
+    """``python -m studies.method_comparison``."""
     def names(text: str) -> tuple[str, ...]:
         return tuple(x.strip() for x in text.split(",") if x.strip())
 
-    p = argparse.ArgumentParser(prog="python -m studies.bench", description=__doc__.splitlines()[0])
+    p = argparse.ArgumentParser(prog="python -m studies.method_comparison",
+                                description=__doc__.splitlines()[0])
     p.add_argument("--task", default="FoundationDesign-v0",
                    help="registered task, with or without shake_env/ (default FoundationDesign-v0)")
-    p.add_argument("--preset", default=BenchConfig.preset, help="DEM preset (default fast-dt25)")
+    p.add_argument("--preset", default=ComparisonConfig.preset, help="DEM preset (default fast-dt25)")
     p.add_argument("--scenario", default=None,
                    help="named scenario (default: the task's, else study-gamma-1.0)")
     p.add_argument("--methods", type=names, default=BENCH_METHODS,
@@ -332,7 +333,7 @@ def main(argv: list[str] | None = None) -> int:
             print(tasks_report(a.out_root, a.docs))
             print(f"\nwrote {a.docs}")
             return 0
-        cfg = BenchConfig(task=a.task, preset=a.preset, scenario=a.scenario, methods=a.methods,
+        cfg = ComparisonConfig(task=a.task, preset=a.preset, scenario=a.scenario, methods=a.methods,
                           racing=a.racing, budget=a.budget, bed_seeds=a.bed_seeds, held_out=a.held_out,
                           seed=a.seed, popsize=a.popsize, workers=a.workers, cache_dir=a.cache_dir,
                           out=a.out, progress=not a.no_progress, pareto=a.pareto,
@@ -341,7 +342,7 @@ def main(argv: list[str] | None = None) -> int:
         t0 = time.perf_counter()
         res = run(cfg)
     except ValueError as exc:
-        print(f"studies.bench: error: {exc}", file=sys.stderr)
+        print(f"studies.method_comparison: error: {exc}", file=sys.stderr)
         return 2
     print(res["table"])
     for key in ("pareto_table", "curve_table"):

@@ -1,9 +1,9 @@
-"""The method comparison's configuration (:class:`BenchConfig`) and the constants it shares.
+"""The method comparison's configuration (:class:`ComparisonConfig`) and the constants it shares.
 
-:mod:`studies.bench` runs the comparison, :mod:`studies.task_curve` the robust task's PPO learning
+:mod:`studies.method_comparison` runs the comparison, :mod:`studies.task_curve` the robust task's PPO learning
 curve and :mod:`studies.task_report` the "Reference scores" section of docs/tasks.md; all of them read
-their settings from a :class:`BenchConfig`, which lives here so that none of them imports another's
-module to get it. ``studies.bench`` re-exports it.
+their settings from a :class:`ComparisonConfig`, which lives here so that none of them imports another's
+module to get it. ``studies.method_comparison`` re-exports it.
 """
 
 from __future__ import annotations
@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from pathlib import Path
 
-from agents.config import DEFAULT_BED_SEEDS, DEFAULT_TASK, RULES, StudyConfig
+from agents.config import DEFAULT_BED_SEEDS, DEFAULT_TASK, RULES, SearchConfig
 
 BENCH_METHODS = ("random", "tpe", "cma", "gp")
 HELD_OUT = (100, 101, 102, 103, 104, 105)
@@ -22,8 +22,8 @@ ROBUST_TASK = "shake_env/GivenBuildingRobust-v0"
 
 
 @dataclass
-class BenchConfig:
-    """The method comparison. Every field has a flag of ``python -m studies.bench``."""
+class ComparisonConfig:
+    """The method comparison. Every field has a flag of ``python -m studies.method_comparison``."""
 
     preset: str = "fast-dt25"  # shake_env.DEFAULT_PRESET (tests keep them equal)
     """DEM preset"""
@@ -73,7 +73,7 @@ class BenchConfig:
         self.methods, self.racing = tuple(dict.fromkeys(self.methods)), tuple(dict.fromkeys(self.racing))
         self.bed_seeds, self.held_out = tuple(self.bed_seeds), tuple(self.held_out)
         # the task and its scenario, checked (and resolved) as a study checks them
-        probe = StudyConfig(method="random", task=self.task, preset=self.preset, scenario=self.scenario)
+        probe = SearchConfig(method="random", task=self.task, preset=self.preset, scenario=self.scenario)
         self.task, self.scenario = probe.task, probe.scenario
         bad = [m for m in self.methods if m not in METHODS or m == "nsga2"]
         if bad or not self.methods:

@@ -1,4 +1,4 @@
-"""docs/study.md's generator: tables, fits and figures from two campaign folders (tiny preset)."""
+"""docs/campaign.md's generator: tables, fits and figures from two campaign folders (tiny preset)."""
 
 from __future__ import annotations
 
@@ -7,10 +7,10 @@ import pytest
 
 from shake_env.sinkmodel import fit_sink, sink_p0
 from studies.campaign import CampaignConfig, run
-from studies.study_report import main, resolved, write
+from studies.campaign_report import main, resolved, write
 
 
-def test_study_report_from_campaigns(bed_cache, tmp_path):
+def test_campaign_report_from_campaigns(bed_cache, tmp_path):
     grid = tmp_path / "grid"
     run(CampaignConfig(preset="tiny", gammas=(0.5, 1.0, 1.5), bodies=("no_ring", "no_ring_tall"), seeds=(0,),
                        workers=0,
@@ -21,13 +21,13 @@ def test_study_report_from_campaigns(bed_cache, tmp_path):
     notes = tmp_path / "notes.md"
     notes.write_text("Hand-written reading.")
     paths = write(grid, long, tmp_path / "docs", notes)
-    text = (tmp_path / "docs" / "study.md").read_text()
+    text = (tmp_path / "docs" / "campaign.md").read_text()
     assert "Hand-written reading." in text and "What differs from the study (docs/physics.md)" in text
     assert text.count("| No-ring | ") >= 6  # outcome table and fits table, 3 Gamma each
     assert "| Ring | 1 | 0.4 | 2 |" in text  # the long subset read at its end, 2 beds
     for name in ("sink_tilt_vs_gamma", "aspect_ratio_pair", "model_vs_gamma", "timeseries_study-gamma-1.0"):
-        assert (tmp_path / "docs" / "study" / f"{name}.png").exists(), name
-        assert (tmp_path / "docs" / "study" / f"{name}.svg").exists(), name
+        assert (tmp_path / "docs" / "campaign" / f"{name}.png").exists(), name
+        assert (tmp_path / "docs" / "campaign" / f"{name}.svg").exists(), name
     assert all(p.exists() for p in paths)
 
 
@@ -41,13 +41,13 @@ def test_h_eq_resolved_only_when_the_curve_bends():
     assert not resolved(straight, h_straight[-1])
 
 
-def test_study_report_needs_a_campaign(tmp_path, capsys):
+def test_campaign_report_needs_a_campaign(tmp_path, capsys):
     assert main(["--campaign", str(tmp_path / "none")]) == 2
     assert "no results.csv" in capsys.readouterr().err
 
 
 def test_rectification_table_only_where_measured():
-    from studies.study_report import rectification_table
+    from studies.campaign_report import rectification_table
 
     old = [{"design_label": "Ring", "gamma": 1.0, "status": "ok", "seed": s} for s in range(2)]
     assert rectification_table(old) is None
