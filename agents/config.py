@@ -9,6 +9,8 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import dem
+
 DEFAULT_OBJECTIVES = ("final_tilt_deg", "final_sink_mm")
 DEFAULT_BED_SEEDS = (0, 1, 2, 3)
 """Beds per design by default: 4 (the loss's bed-to-bed noise: docs/design-studies.md, "How many beds")."""
@@ -42,13 +44,8 @@ def seed_list(text: str) -> tuple[int, ...]:
 
 
 def package_version() -> str:
-    """Version of the installed ``shake-env`` distribution ("unknown" when not installed)."""
-    try:
-        from importlib.metadata import version
-
-        return version("shake-env")
-    except Exception:  # pragma: no cover - only without an install
-        return "unknown"
+    """Version of the installed ``shake-env`` distribution (:data:`dem.__version__`)."""
+    return dem.__version__
 
 
 

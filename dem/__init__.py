@@ -5,7 +5,7 @@ Public API (everything else is internal):
 - parameters: :class:`ContactParams`, :class:`BedParams`, :class:`SolverParams`,
   :class:`ShakeParams`, :class:`Preset`, :data:`PRESETS`, :func:`get_preset`, and the derived
   quantities :func:`contact_time`, :func:`restitution`, :func:`gamma_for_restitution`,
-  :func:`rescale_damping`, :func:`time_step`;
+  :func:`rescale_damping`, :func:`time_step`, and the one number check :func:`check_number`;
 - state and running: :class:`Simulation` (``advance``, ``add_body``, ``set_wall_motion``),
   wall motions :class:`Static`, :class:`Sinusoid`, :class:`DisplacementSeries`;
 - bodies: :class:`RigidBody`, :func:`rectangle_body`, :func:`lattice_rectangle`;
@@ -33,6 +33,7 @@ from .params import (
     Preset,
     ShakeParams,
     SolverParams,
+    check_number,
     contact_time,
     gamma_for_restitution,
     params_hash,
@@ -61,7 +62,19 @@ from .snapshot import load as load_snapshot
 from .snapshot import read_meta as read_snapshot_meta
 from .snapshot import save as save_snapshot
 
-__version__ = "0.1.0"
+
+def _version() -> str:
+    from importlib import metadata
+
+    try:
+        return metadata.version("shake-env")
+    except metadata.PackageNotFoundError:  # pragma: no cover - not installed
+        return "0.1.0"
+
+
+__version__ = _version()
+"""The installed ``shake-env`` distribution's version: the project's one version (``shake_env.__version__``,
+``agents.config.package_version`` read it)."""
 
 
 def _engine_hash() -> str:
@@ -105,8 +118,9 @@ BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
     # grains glued to the floor (run_steps' loop over them is empty on a flat floor)
     "b48724a9bfb31718": ("4dda17ae0338b564", "541bbb5cd1f29df6d30af26efd41eedb17b6df7b"),
     # dem.settle counts its tests from a start step and takes a hook (the resumable release's loop,
-    # the same steps and arithmetic when neither is given); RELEASE_MIN_TIME named
-    "fee1850f61ac57a9": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
+    # the same steps and arithmetic when neither is given); RELEASE_MIN_TIME named; one number check
+    # (check_number, numpy numbers accepted: validation only)
+    "daf77329893c1e67": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 
@@ -127,7 +141,7 @@ code bitwise equivalent to it.
 
 __all__ = [
     "BITWISE_EQUIVALENT", "CODE_HASH", "ENGINE_HASH", "G_EARTH", "PRESETS", "BedParams", "ContactParams",
-    "DemError", "DisplacementSeries", "atomic_write", "default_file_mode",
+    "DemError", "DisplacementSeries", "atomic_write", "check_number", "default_file_mode",
     "Preset", "RigidBody", "SettlingTimeout", "ShakeParams", "SimulationUnstable", "Simulation",
     "Sinusoid", "SnapshotMismatch", "SolverParams", "Static", "WallMotion", "contact_time",
     "deposit", "excavate",

@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import libm
-from .params import ShakeParams, _check
+from .params import ShakeParams, check_number
 
 
 class WallMotion:
@@ -79,9 +79,9 @@ class Sinusoid(WallMotion):
     ramp_time: float = 0.0
 
     def __post_init__(self) -> None:
-        _check("amplitude", self.amplitude, 0.0)
-        _check("frequency", self.frequency, 0.0, lo_open=True)
-        _check("ramp_time", self.ramp_time, 0.0)
+        check_number("amplitude", self.amplitude, 0.0)
+        check_number("frequency", self.frequency, 0.0, lo_open=True)
+        check_number("ramp_time", self.ramp_time, 0.0)
 
     @classmethod
     def from_shake(cls, shake: ShakeParams) -> Sinusoid:

@@ -21,25 +21,35 @@ import json
 import math
 from dataclasses import dataclass, field
 
+import numpy as np
+
 from . import libm
 
 G_EARTH = 9.81
 """Standard gravity used throughout, m/s^2 (docs/physics.md section 2)."""
 
 
-def _check(name: str, value: float, lo: float | None = None, hi: float | None = None,
-           lo_open: bool = False, hi_open: bool = False) -> None:
-    """Raise ValueError unless ``value`` is finite and inside the given range."""
-    if not isinstance(value, int | float) or isinstance(value, bool) or not math.isfinite(value):
+def check_number(name: str, value, lo: float | None = None, hi: float | None = None,
+                 lo_open: bool = False, hi_open: bool = False) -> float:
+    """``float(value)``, or ValueError naming ``name`` and its allowed range.
+
+    ``value`` must be a finite real number (Python or numpy, not a bool) in ``[lo, hi]``
+    (``lo_open``/``hi_open``: the bound excluded; None: unbounded). The one number check of every
+    layer (``shake_env``, ``agents`` and ``studies`` use it too).
+    """
+    if isinstance(value, bool) or not isinstance(value, int | float | np.integer | np.floating) \
+            or not math.isfinite(value):
         raise ValueError(f"{name} must be a finite number, got {value!r}")
     bad = (lo is not None and (value <= lo if lo_open else value < lo)) or (
         hi is not None and (value >= hi if hi_open else value > hi))
     if bad:
         left = "(" if lo_open else "["
-        right = ")" if hi_open else "]"
+        right = ")" if hi_open or hi is None else "]"
         lo_s = "-inf" if lo is None else f"{lo:g}"
         hi_s = "inf" if hi is None else f"{hi:g}"
         raise ValueError(f"{name} = {value!r} is outside the allowed range {left}{lo_s}, {hi_s}{right}")
+    return float(value)
+
 
 
 # --------------------------------------------------------------------------------------------
@@ -79,7 +89,7 @@ def restitution(kn: float, m_eff: float, gamma_n: float) -> float:
 
 def gamma_for_restitution(e: float, kn: float, m_eff: float) -> float:
     """Inverse of :func:`restitution`: ``gamma_n = -2 ln(e) sqrt(k/m) / sqrt(pi^2 + ln^2 e)`` (1/s)."""
-    _check("e", e, 0.0, 1.0, lo_open=True)
+    check_number("e", e, 0.0, 1.0, lo_open=True)
     le = math.log(e)
     return -2.0 * le * math.sqrt(kn / m_eff) / math.sqrt(math.pi**2 + le**2)
 
@@ -133,16 +143,16 @@ class ContactParams:
     mu_body: float | None = None
 
     def __post_init__(self) -> None:
-        _check("kn", self.kn, 0.0, lo_open=True)
-        _check("kt", self.kt, 0.0, lo_open=True)
-        _check("gamma_n", self.gamma_n, 0.0)
-        _check("gamma_t", self.gamma_t, 0.0)
-        _check("mu", self.mu, 0.0)
-        _check("mu_wall", self.mu_wall, 0.0)
+        check_number("kn", self.kn, 0.0, lo_open=True)
+        check_number("kt", self.kt, 0.0, lo_open=True)
+        check_number("gamma_n", self.gamma_n, 0.0)
+        check_number("gamma_t", self.gamma_t, 0.0)
+        check_number("mu", self.mu, 0.0)
+        check_number("mu_wall", self.mu_wall, 0.0)
         if self.mu_floor is not None:
-            _check("mu_floor", self.mu_floor, 0.0)
+            check_number("mu_floor", self.mu_floor, 0.0)
         if self.mu_body is not None:
-            _check("mu_body", self.mu_body, 0.0)
+            check_number("mu_body", self.mu_body, 0.0)
 
     @property
     def floor_mu(self) -> float:
@@ -188,14 +198,14 @@ class BedParams:
     def __post_init__(self) -> None:
         if not isinstance(self.n_grains, int) or self.n_grains < 1:
             raise ValueError(f"n_grains = {self.n_grains!r} is outside the allowed range [1, inf)")
-        _check("r_min", self.r_min, 0.0, lo_open=True)
-        _check("r_max", self.r_max, 0.0, lo_open=True)
+        check_number("r_min", self.r_min, 0.0, lo_open=True)
+        check_number("r_max", self.r_max, 0.0, lo_open=True)
         if self.r_max < self.r_min:
             raise ValueError(f"radius range inverted: r_min = {self.r_min} > r_max = {self.r_max}; "
                              "need 0 < r_min <= r_max")
-        _check("density", self.density, 0.0, lo_open=True)
-        _check("box_width", self.box_width, 4.0 * self.r_max, lo_open=True)
-        _check("fill_height", self.fill_height, 4.0 * self.r_max, lo_open=True)
+        check_number("density", self.density, 0.0, lo_open=True)
+        check_number("box_width", self.box_width, 4.0 * self.r_max, lo_open=True)
+        check_number("fill_height", self.fill_height, 4.0 * self.r_max, lo_open=True)
         mean_area = math.pi * (self.r_min**2 + self.r_min * self.r_max + self.r_max**2) / 3.0
         frac = self.n_grains * mean_area / (self.box_width * self.fill_height)
         if frac > MAX_DEPOSIT_FRACTION:
@@ -235,13 +245,13 @@ class SolverParams:
     gravity: tuple[float, float] = (0.0, -G_EARTH)
 
     def __post_init__(self) -> None:
-        _check("dt", self.dt, 0.0, lo_open=True)
-        _check("skin", self.skin, 0.0, lo_open=True)
-        _check("max_overlap_ratio", self.max_overlap_ratio, 0.0, 1.0, lo_open=True)
+        check_number("dt", self.dt, 0.0, lo_open=True)
+        check_number("skin", self.skin, 0.0, lo_open=True)
+        check_number("max_overlap_ratio", self.max_overlap_ratio, 0.0, 1.0, lo_open=True)
         if len(self.gravity) != 2:
             raise ValueError(f"gravity must be a pair (g_x, g_z), got {self.gravity!r}")
         for k, gv in zip("xz", self.gravity, strict=True):
-            _check(f"gravity[{k}]", float(gv), -1e3, 1e3)
+            check_number(f"gravity[{k}]", float(gv), -1e3, 1e3)
         object.__setattr__(self, "gravity", (float(self.gravity[0]), float(self.gravity[1])))
 
 
@@ -270,10 +280,10 @@ class ShakeParams:
     ramp_periods: float = 1.0
 
     def __post_init__(self) -> None:
-        _check("gamma", self.gamma, 0.0, 10.0)
-        _check("frequency", self.frequency, 0.0, 1000.0, lo_open=True)
-        _check("duration", self.duration, 0.0, lo_open=True)
-        _check("ramp_periods", self.ramp_periods, 0.0, 1e3)
+        check_number("gamma", self.gamma, 0.0, 10.0)
+        check_number("frequency", self.frequency, 0.0, 1000.0, lo_open=True)
+        check_number("duration", self.duration, 0.0, lo_open=True)
+        check_number("ramp_periods", self.ramp_periods, 0.0, 1e3)
 
     @property
     def amplitude(self) -> float:
@@ -335,19 +345,20 @@ class Preset:
     extra: dict = field(default_factory=dict, compare=False, hash=False)
 
     def __post_init__(self) -> None:
-        _check("ke_threshold", self.ke_threshold, 0.0, lo_open=True)
-        _check("settle_max_time", self.settle_max_time, 0.0, lo_open=True)
-        _check("body_settle_max_time", self.body_settle_max_time, 0.0, lo_open=True)
-        _check("settle_check_interval", self.settle_check_interval, 0.0, lo_open=True)
+        check_number("ke_threshold", self.ke_threshold, 0.0, lo_open=True)
+        check_number("settle_max_time", self.settle_max_time, 0.0, lo_open=True)
+        check_number("body_settle_max_time", self.body_settle_max_time, 0.0, lo_open=True)
+        check_number("settle_check_interval", self.settle_check_interval, 0.0, lo_open=True)
         if self.bed_ke_threshold is not None:
-            _check("bed_ke_threshold", self.bed_ke_threshold, 0.0, lo_open=True)
+            check_number("bed_ke_threshold", self.bed_ke_threshold, 0.0, lo_open=True)
         if self.deposit_mu is not None:
-            _check("deposit_mu", self.deposit_mu, 0.0, 10.0)
+            check_number("deposit_mu", self.deposit_mu, 0.0, 10.0)
         if self.deposit_restitution is not None:
-            _check("deposit_restitution", self.deposit_restitution, 0.0, 1.0, lo_open=True, hi_open=True)
+            check_number("deposit_restitution", self.deposit_restitution, 0.0, 1.0, lo_open=True,
+                         hi_open=True)
         if not isinstance(self.glued_floor, bool):
             raise ValueError(f"glued_floor must be True or False, got {self.glued_floor!r}")
-        _check("drop_gap", self.drop_gap, 0.0, 0.05)
+        check_number("drop_gap", self.drop_gap, 0.0, 0.05)
 
     @property
     def bed_threshold(self) -> float:
