@@ -20,6 +20,7 @@ import hashlib
 import json
 import math
 from dataclasses import dataclass, field
+from typing import Literal
 
 import numpy as np
 
@@ -27,6 +28,10 @@ from . import libm
 
 G_EARTH = 9.81
 """Standard gravity used throughout, m/s^2 (docs/physics.md section 2)."""
+
+
+BED_HISTORIES = ("kept", "wiped")
+"""Values of :attr:`Preset.bed_history`."""
 
 
 def check_number(name: str, value, lo: float | None = None, hi: float | None = None,
@@ -324,6 +329,14 @@ class Preset:
             is placed, m, in [0, 0.05] (the study: 1 mm).
         description: what the preset is for.
         trades: what it gives up relative to ``paper``, in words.
+        bed_from: the preset whose settled beds this one re-settles under its own contact law
+            and step (the same grains, so the two compare bed for bed), or None (it deposits its
+            own). Both must have the same :class:`BedParams`.
+        bed_history: how a ``bed_from`` re-settle treats the base bed's contact history:
+            ``"kept"`` (the protocol: velocities, spins and springs carried over,
+            :func:`dem.transfer_history`) or ``"wiped"`` (positions and radii only); None: not
+            stated, which is ``"kept"`` (:attr:`resettle_history`).
+        extra: free-form notes for tools; nothing in the engine reads it.
     """
 
     name: str
@@ -343,8 +356,22 @@ class Preset:
     description: str = ""
     trades: str = ""
     extra: dict = field(default_factory=dict, compare=False, hash=False)
+    # not in the repr or the comparison (as when they lived in ``extra``): names and keys made from
+    # a preset's repr stay as they were
+    bed_from: Preset | None = field(default=None, compare=False, hash=False, repr=False)
+    bed_history: Literal["kept", "wiped"] | None = field(default=None, compare=False, hash=False, repr=False)
 
     def __post_init__(self) -> None:
+        if self.bed_history is not None and self.bed_history not in BED_HISTORIES:
+            raise ValueError(f"preset {self.name!r}: bed_history = {self.bed_history!r}; allowed: "
+                             f"{', '.join(map(repr, BED_HISTORIES))}")
+        if self.bed_from is not None:
+            if not isinstance(self.bed_from, Preset):
+                raise ValueError(f"preset {self.name!r}: bed_from must be a dem.Preset or None, "
+                                 f"got {self.bed_from!r}")
+            if self.bed_from.bed != self.bed:
+                raise ValueError(f"preset {self.name!r} re-settles the beds of {self.bed_from.name!r} but "
+                                 "their BedParams differ; bed_from needs the same grains and box")
         check_number("ke_threshold", self.ke_threshold, 0.0, lo_open=True)
         check_number("settle_max_time", self.settle_max_time, 0.0, lo_open=True)
         check_number("body_settle_max_time", self.body_settle_max_time, 0.0, lo_open=True)
@@ -374,6 +401,20 @@ class Preset:
             g = gamma_for_restitution(self.deposit_restitution, c.kn, smallest_m_eff(self.bed))
             c = dataclasses.replace(c, gamma_n=g, gamma_t=g * c.gamma_t / c.gamma_n if c.gamma_n else 0.1 * g)
         return c
+
+    @property
+    def resettle_history(self) -> str:
+        """How a ``bed_from`` re-settle treats the base bed's history: ``bed_history``, default ``"kept"``."""
+        return self.bed_history or "kept"
+
+    def legacy_extra(self) -> dict:
+        """``extra`` as it was when ``bed_from`` and ``bed_history`` were its keys (checkpoint inputs)."""
+        out = dict(self.extra)
+        if self.bed_from is not None:
+            out["bed_from"] = self.bed_from
+        if self.bed_history is not None:
+            out["bed_history"] = self.bed_history
+        return out
 
     def replace(self, **changes) -> Preset:
         """A copy with some fields (or nested fields as ``"bed.n_grains"``) changed.

@@ -96,10 +96,10 @@ FAST_DT25 = FAST.replace(
            "collision law stays within 1 % of the textbook one, tests/dem/test_collisions.py); checked "
            "against fast as the fidelity ladder's dt-25-kept rung at 1 s of shaking: docs/fidelity.md "
            "(generated table: results/fidelity/report.md).",
-    extra={"bed_from": FAST},
+    bed_from=FAST,
     **{"solver.dt": FAST.solver.dt * 50.0 / SEARCH_STEPS_PER_CONTACT})
-"""``fast`` at twice the time step; ``extra["bed_from"]`` (read by shake_env's bed cache) makes
-its bed of seed s fast's bed s re-settled, so the two presets compare on the same grains."""
+"""``fast`` at twice the time step; ``bed_from`` (read by shake_env's bed cache) makes its bed of
+seed s fast's bed s re-settled, so the two presets compare on the same grains."""
 
 FAST_KN = make_preset(
     "fast-kn1.2e5", 1.2e5, FAST.bed, FAST.shake,
@@ -111,7 +111,7 @@ FAST_KN = make_preset(
            "fast's steps; the fidelity ladder's kn-1.2e5-kept rung: docs/fidelity.md (generated table: "
            "results/fidelity/report.md). Overlap guard 35 % of r_min.",
     max_overlap_ratio=FAST.solver.max_overlap_ratio, settle_max_time=FAST.settle_max_time,
-    body_settle_max_time=FAST.body_settle_max_time, extra={"bed_from": FAST})
+    body_settle_max_time=FAST.body_settle_max_time, bed_from=FAST)
 """``fast`` at k_n = 1.2e5 N/m on fast's beds re-settled: the ladder's ``kn-1.2e5`` rung as a preset."""
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, FAST_KN, TINY, STRICT)}

@@ -76,12 +76,6 @@ def bed_key(preset: dem.Preset) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-BED_FROM = "bed_from"
-"""Key of ``Preset.extra`` naming a base preset whose beds this preset re-settles."""
-
-BED_HISTORY = "bed_history"
-"""Key of ``Preset.extra``: how a ``bed_from`` re-settle treats the base bed's contact history."""
-
 KEPT = "kept"
 """Re-settle with the base bed's velocities, spins and tangential springs (the protocol)."""
 
@@ -98,30 +92,18 @@ def bed_history(preset: dem.Preset) -> str:
     friction it settled with and settles again: a second change, kept as the fidelity
     ladder's preparation axis.
     """
-    mode = (preset.extra or {}).get(BED_HISTORY, KEPT)
-    if mode not in (KEPT, WIPED):
-        raise ValueError(f"preset {preset.name!r}: extra[{BED_HISTORY!r}] = {mode!r}; allowed: "
-                         f"{KEPT!r}, {WIPED!r}")
-    return mode
+    return preset.resettle_history  # checked by dem.Preset
 
 
 def bed_base(preset: dem.Preset) -> dem.Preset | None:
-    """The preset whose settled beds ``preset`` starts from (``preset.extra["bed_from"]``), or None.
+    """The preset whose settled beds ``preset`` starts from (``preset.bed_from``), or None.
 
     A preset that changes only the contact law or the step (a rung of the fidelity ladder)
     can share its base's beds: the bed of seed ``s`` is then the base's bed ``s`` re-settled
     under this preset's contact law and time step (with its history, see :func:`bed_history`),
     so both presets see the same grain arrangement.
     """
-    base = preset.extra.get(BED_FROM) if preset.extra else None
-    if base is None:
-        return None
-    if not isinstance(base, dem.Preset):
-        raise ValueError(f"preset {preset.name!r}: extra['bed_from'] must be a dem.Preset, got {base!r}")
-    if base.bed != preset.bed:
-        raise ValueError(f"preset {preset.name!r} re-settles the beds of {base.name!r} but their BedParams "
-                         "differ; bed_from needs the same grains and box")
-    return base
+    return preset.bed_from  # its BedParams checked by dem.Preset
 
 
 def root_preset(preset: dem.Preset) -> dem.Preset:

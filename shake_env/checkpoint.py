@@ -152,7 +152,9 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float,
     from .version import __version__
 
     settings = {f.name: getattr(preset, f.name) for f in dataclasses.fields(preset)
-                if f.name not in ("name", "contact", "bed", "solver", "description", "trades")}
+                if f.name not in ("name", "contact", "bed", "solver", "description", "trades", "bed_from",
+                                  "bed_history")}
+    settings["extra"] = preset.legacy_extra()  # the base preset as its inputs named it before it was typed
     settings = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in settings.items()}
     if not settings.get("glued_floor"):  # the flat floor: inputs as before the setting existed
         settings.pop("glued_floor", None)

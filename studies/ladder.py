@@ -181,10 +181,9 @@ def _with_bed(name: str, bed) -> Any:
 def _stiffer(name: str, kn: float, max_overlap_ratio: float, history: str) -> Any:
     """``fast`` at stiffness ``kn`` on fast's beds re-settled with their history ``history``."""
     import dem
-    from shake_env.bed_cache import BED_FROM, BED_HISTORY
 
     fast = dem.get_preset("fast")
-    p = dem.make_preset(
+    return dem.make_preset(
         name,
         kn,
         fast.bed,
@@ -194,10 +193,9 @@ def _stiffer(name: str, kn: float, max_overlap_ratio: float, history: str) -> An
         max_overlap_ratio=max_overlap_ratio,
         settle_max_time=fast.settle_max_time,
         body_settle_max_time=fast.body_settle_max_time,
+        bed_from=fast,
+        bed_history=history,
     )
-    p.extra[BED_FROM] = fast
-    p.extra[BED_HISTORY] = history
-    return p
 
 
 def _coarser(name: str, steps_per_contact: int, history: str | None) -> Any:
@@ -207,13 +205,11 @@ def _coarser(name: str, steps_per_contact: int, history: str | None) -> Any:
     ``history=None``, on beds it deposits itself (other grains at the same seed).
     """
     import dem
-    from shake_env.bed_cache import BED_FROM, BED_HISTORY
 
     fast = dem.get_preset("fast")
-    # its own extra dict, naming fast as the bed base
-    extra = {**fast.extra} if history is None else {**fast.extra, BED_FROM: fast, BED_HISTORY: history}
+    base = {} if history is None else {"bed_from": fast, "bed_history": history}  # fast as the bed base
     return fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
-                        trades="see studies.ladder", extra=extra,
+                        trades="see studies.ladder", **base,
                         **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
 
 
@@ -225,7 +221,7 @@ REST_KE_PER_GRAIN = 1e-12
 def runs() -> dict[str, Run]:
     """Every run of the ladder, by name (cheapest and most decisive first)."""
     import dem
-    from shake_env.bed_cache import BED_FROM, BED_HISTORY, KEPT, WIPED
+    from shake_env.bed_cache import KEPT, WIPED
     from shake_env.evaluate import AREAL_DENSITY_RATIO
 
     fast = dem.get_preset("fast")
@@ -234,7 +230,7 @@ def runs() -> dict[str, Run]:
     paper = dem.get_preset("paper")
     spec = _with_bed("ladder-spec", paper.bed)
     fast_rest = fast.replace(name="ladder-fast-rest", bed_ke_threshold=REST_KE_PER_GRAIN * fast.bed.n_grains)
-    fast_kept = fast.replace(name="ladder-fast-kept", extra={BED_FROM: fast, BED_HISTORY: KEPT})
+    fast_kept = fast.replace(name="ladder-fast-kept", bed_from=fast, bed_history=KEPT)
     dt25_kept = _coarser("ladder-dt25-kept", 25, KEPT)
     out = [
         Run("fast-4s", "time", fast, 4.0, note="fast, literal mass; read at 1, 2, 4 s (the base is @1s)"),
@@ -251,7 +247,7 @@ def runs() -> dict[str, Run]:
             "kn-1.2e5",
             "stiffness",
             # the preset's physics (one definition) with its beds' history wiped, as they ran
-            kn_kept.replace(name="ladder-kn1.2e5", extra={BED_FROM: fast, BED_HISTORY: WIPED}),
+            kn_kept.replace(name="ladder-kn1.2e5", bed_from=fast, bed_history=WIPED),
             1.0,
             note="kn = 1.2e5 N/m on fast's beds re-settled, history wiped",
         ),
@@ -263,7 +259,7 @@ def runs() -> dict[str, Run]:
             note="fast, literal mass, 1 s: bitwise fast-4s@1s, with the rotation series the rectification "
                  "measure reads"),
         Run("fast-wiped", "preparation",
-            fast.replace(name="ladder-fast-wiped", extra={BED_FROM: fast, BED_HISTORY: WIPED}), 1.0,
+            fast.replace(name="ladder-fast-wiped", bed_from=fast, bed_history=WIPED), 1.0,
             note="fast on its own beds re-settled with their history wiped: the preparation alone"),
         Run("fast-kept", "preparation", fast_kept, 1.0,
             note="fast on its own beds re-settled with their history kept: the re-settle alone"),
@@ -301,11 +297,11 @@ def runs() -> dict[str, Run]:
         Run("strict-8s", "stiffness over time", _stiffer("ladder-strict-kept", 4e6, 0.10, KEPT), 8.0,
             note="kn = 4e6 N/m (the strict preset) on fast's beds re-settled with history kept, 8 s"),
         Run("spec-kept-2s", "stiffness over time",
-            spec.replace(name="ladder-spec-kept", extra={**spec.extra, BED_FROM: spec, BED_HISTORY: KEPT}),
+            spec.replace(name="ladder-spec-kept", bed_from=spec, bed_history=KEPT),
             2.0,
             note="the study's bed at fast's kn, re-settled with history kept, 2 s: the base of paper-2s"),
         Run("paper-2s", "stiffness over time",
-            paper.replace(name="ladder-paper-kept", extra={**paper.extra, BED_FROM: spec, BED_HISTORY: KEPT}),
+            paper.replace(name="ladder-paper-kept", bed_from=spec, bed_history=KEPT),
             2.0, note="the study's contacts and step (kn = 1.2e7 N/m, the paper preset) on the study's bed "
                       "re-settled with history kept, 2 s (hours per evaluation)"),
         Run("fast-rest-4s", "preparation", fast_rest, 4.0,
@@ -318,7 +314,7 @@ def runs() -> dict[str, Run]:
                  "the candidate setting of the preparation axis at the study's scale and time"),
         Run("kn-1.2e5-rest-4s", "stiffness over time",
             kn_kept.replace(name="ladder-kn1.2e5-rest", bed_ke_threshold=fast_rest.bed_ke_threshold,
-                            extra={BED_FROM: fast_rest, BED_HISTORY: KEPT}),
+                            bed_from=fast_rest, bed_history=KEPT),
             4.0,
             note="kn = 1.2e5 N/m (10x fast's) on fast-rest's beds re-settled to rest with history kept, "
                  "4 s: whether stiffer contacts stop the No-ring's slow ratchet; against fast-rest-4s"),

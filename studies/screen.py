@@ -135,7 +135,7 @@ def point_preset(x: dict[str, float], name: str, base: str = "fast-dt25", durati
     re-settled under the point's law with its history kept or wiped.
     """
     import dem
-    from shake_env.bed_cache import BED_FROM, BED_HISTORY, root_preset
+    from shake_env.bed_cache import root_preset
 
     base_p = dem.get_preset(base)
     root0 = root_preset(base_p)
@@ -151,7 +151,7 @@ def point_preset(x: dict[str, float], name: str, base: str = "fast-dt25", durati
     if root is not root0:
         suffix = "" if base == "fast-dt25" else f"-{base}"
         root = root.replace(name=f"screen-pour{x['packing']:.4f}{suffix}")
-    return base_p.replace(extra={BED_FROM: root, BED_HISTORY: prep}, **common)
+    return base_p.replace(bed_from=root, bed_history=prep, **common)
 
 
 def run_table(trajectories: int, seed: int = 0, base: str = "fast-dt25", duration: float = DURATION

@@ -88,7 +88,7 @@ def cached_bed(preset: Preset, seed: int = 0, cache: Path = DEFAULT_CACHE,
     """The settled bed of ``preset`` (walls at rest), from the cache or prepared and cached.
 
     Deposited and settled under ``preset``'s own contact law and dt: shake_env's re-settling of
-    a base preset's beds (``extra["bed_from"]``, e.g. ``fast-dt25`` on ``fast``'s) is not
+    a base preset's beds (``Preset.bed_from``, e.g. ``fast-dt25`` on ``fast``'s) is not
     used here. The benchmark's beds have the same grains and settling rule, so their cost per
     step is the same; their grain arrangement is not the design search's.
     """

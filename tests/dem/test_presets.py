@@ -45,7 +45,7 @@ def test_fast_dt25_is_fast_at_twice_the_step_on_fasts_beds():
             "settle_check_interval")
     assert all(getattr(coarse, f) == getattr(fast, f) for f in same)
     assert dataclasses.replace(coarse.solver, dt=fast.solver.dt) == fast.solver
-    assert coarse.extra["bed_from"] is fast and "bed_from" not in fast.extra
+    assert coarse.bed_from is fast and fast.bed_from is None
     assert "t_c/25" in coarse.trades
 
 

@@ -22,16 +22,15 @@ TINY = dem.get_preset("tiny")
 
 
 def test_history_kept_by_default_and_wiped_on_request(tmp_path):
-    kept = TINY.replace(name="tiny-kept", extra={bed_cache.BED_FROM: TINY})
-    wiped = TINY.replace(name="tiny-wiped", extra={bed_cache.BED_FROM: TINY, bed_cache.BED_HISTORY: "wiped"})
+    kept = TINY.replace(name="tiny-kept", bed_from=TINY)
+    wiped = TINY.replace(name="tiny-wiped", bed_from=TINY, bed_history="wiped")
     assert bed_cache.bed_history(kept) == "kept" and bed_cache.bed_history(wiped) == "wiped"
     assert bed_cache.bed_key(kept) != bed_cache.bed_key(wiped.replace(name="tiny-kept"))
     a, b = bed_cache.load_bed(kept, 0, tmp_path), bed_cache.load_bed(wiped, 0, tmp_path)
     assert bed_cache.bed_digest(kept, 0, tmp_path) == bed_cache.bed_digest(wiped, 0, tmp_path)  # same grains
     assert not np.array_equal(a.pos, b.pos)  # prepared two ways
-    bad = TINY.replace(name="tiny-bad", extra={bed_cache.BED_FROM: TINY, bed_cache.BED_HISTORY: "kept!"})
-    with pytest.raises(ValueError, match="allowed: 'kept', 'wiped'"):
-        bed_cache.bed_key(bad)
+    with pytest.raises(ValueError, match="bed_history = 'kept!'; allowed: 'kept', 'wiped'"):
+        TINY.replace(name="tiny-bad", bed_from=TINY, bed_history="kept!")
 
 
 def test_pour_settings_key_the_bed():
@@ -43,7 +42,7 @@ def test_pour_settings_key_the_bed():
 def test_a_glued_floor_keys_the_bed_and_the_checkpoint_on_the_same_grains(tmp_path):
     from shake_env.checkpoint import inputs
 
-    glued = TINY.replace(name="tiny-glued", glued_floor=True, extra={bed_cache.BED_FROM: TINY})
+    glued = TINY.replace(name="tiny-glued", glued_floor=True, bed_from=TINY)
     flat = glued.replace(glued_floor=False)
     assert bed_cache.bed_key(glued) != bed_cache.bed_key(flat)
     a, b = bed_cache.load_bed(glued, 0, tmp_path), bed_cache.load_bed(flat, 0, tmp_path)

@@ -17,7 +17,7 @@ import dem
 from shake_env import bed_cache, bed_store
 
 TINY = dem.get_preset("tiny")
-KEPT = TINY.replace(name="tiny-kept", extra={bed_cache.BED_FROM: TINY})  # re-settles TINY's beds
+KEPT = TINY.replace(name="tiny-kept", bed_from=TINY)  # re-settles TINY's beds
 
 
 def _other_grains(tiny_cache, cache) -> None:

@@ -81,10 +81,10 @@ def test_building_mass_is_the_literal_reading(tiny_cache, short):
 
 def test_resettled_beds_share_the_base_grains(tmp_path):
     stiff = dem.make_preset(
-        "tiny-x3", 3 * TINY.contact.kn, TINY.bed, TINY.shake, "test", "test", max_overlap_ratio=0.35
+        "tiny-x3", 3 * TINY.contact.kn, TINY.bed, TINY.shake, "test", "test", max_overlap_ratio=0.35,
+        bed_from=TINY,
     )
-    stiff.extra[bed_cache.BED_FROM] = TINY
-    assert bed_cache.bed_key(stiff) != bed_cache.bed_key(stiff.replace(extra={}))
+    assert bed_cache.bed_key(stiff) != bed_cache.bed_key(stiff.replace(bed_from=None))
     base = bed_cache.load_bed(TINY, 0, tmp_path)
     sim = bed_cache.load_bed(stiff, 0, tmp_path)
     n = base.n_grains
@@ -93,18 +93,10 @@ def test_resettled_beds_share_the_base_grains(tmp_path):
     assert sim.kinetic_energy() < stiff.ke_threshold
     assert sim.contact.kn == stiff.contact.kn and sim.dt < base.dt
     assert bed_cache.is_cached(stiff, 0, tmp_path)
-    other = dem.make_preset(
-        "bad",
-        TINY.contact.kn,
-        TINY.bed.__class__(n_grains=200, box_width=0.1, fill_height=0.05),
-        TINY.shake,
-        "t",
-        "t",
-        max_overlap_ratio=0.35,
-    )
-    other.extra[bed_cache.BED_FROM] = TINY
     with pytest.raises(ValueError, match="bed_from"):
-        bed_cache.load_bed(other, 0, tmp_path)
+        dem.make_preset("bad", TINY.contact.kn,
+                        TINY.bed.__class__(n_grains=200, box_width=0.1, fill_height=0.05),
+                        TINY.shake, "t", "t", max_overlap_ratio=0.35, bed_from=TINY)
 
 
 def test_defaults_use_the_ladders_toppling_angle_and_preset_ranges():
@@ -162,12 +154,11 @@ def test_one_default_preset_everywhere_and_it_resettles_fasts_beds():
 
 def test_a_coarser_step_resettles_the_base_grains(tmp_path):
     """What fast-dt25 does to fast's beds, on tiny: the base bed re-settled at twice the step."""
-    coarse = TINY.replace(name="tiny-dt25", extra={bed_cache.BED_FROM: TINY},
-                          **{"solver.dt": 2.0 * TINY.solver.dt})
+    coarse = TINY.replace(name="tiny-dt25", bed_from=TINY, **{"solver.dt": 2.0 * TINY.solver.dt})
     base = bed_cache.load_bed(TINY, 0, tmp_path)
     sim = bed_cache.load_bed(coarse, 0, tmp_path)
     n = base.n_grains
     np.testing.assert_array_equal(sim.radius[:n], base.radius[:n])
     assert np.max(np.abs(sim.pos[:n] - base.pos[:n])) < TINY.bed.r_min
     assert sim.dt == 2.0 * base.dt and sim.kinetic_energy() < coarse.ke_threshold
-    assert "bed_from" not in TINY.extra  # the copy's extra is its own
+    assert TINY.bed_from is None  # the copy's base is its own

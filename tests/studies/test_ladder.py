@@ -136,23 +136,23 @@ def test_ladder_runs_and_designs_are_as_documented():
     for name, kn in (("kn-1.2e5", 1.2e5), ("strict", 4e6)):
         p = runs[name].preset
         assert (
-            p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.extra["bed_from"] == fast
+            p.contact.kn == kn and p.bed == fast.bed and p.shake == fast.shake and p.bed_from == fast
         )
     # the time-step rungs change only dt: t_c/25 and t_c/20 instead of t_c/50
     for name, factor in (("dt-25", 2.0), ("dt-20", 2.5)):
         p = runs[name].preset
         assert p.solver.dt == pytest.approx(factor * fast.solver.dt, rel=1e-12)
         assert p.contact == fast.contact and p.bed == fast.bed and p.shake == fast.shake
-        assert p.extra["bed_from"] == fast and runs[name].duration == 1.0
+        assert p.bed_from == fast and runs[name].duration == 1.0
     # the rungs stored before the preparation axis ran on beds whose history was wiped; the
     # preparation axis holds the contacts and step and changes only how the beds were prepared
     for name in ("kn-1.2e5", "strict", "dt-25", "dt-20", "fast-wiped"):
-        assert runs[name].preset.extra["bed_history"] == "wiped"
+        assert runs[name].preset.bed_history == "wiped"
     for name in ("dt-25-kept", "kn-1.2e5-kept", "fast-kept"):
         assert bed_history(runs[name].preset) == "kept"
     assert runs["fast-wiped"].preset.contact == fast.contact
     wiped = runs["fast-wiped"].preset
-    assert wiped.solver == fast.solver and wiped.extra["bed_from"] == fast
+    assert wiped.solver == fast.solver and wiped.bed_from == fast
     dep = runs["dt-25-dep"].preset
     assert "bed_from" not in dep.extra and dep.solver == runs["dt-25"].preset.solver
     assert "bed_from" not in fast.extra  # building the ladder leaves the fast preset alone
@@ -292,7 +292,7 @@ def test_rungs_in_other_boxes_are_compared_unpaired():
     kn_rest, fast_rest = runs["kn-1.2e5-rest-4s"].preset, runs["fast-rest-4s"].preset
     assert ladder.shares_beds("kn-1.2e5-rest-4s@4s", "fast-rest-4s@4s") and bed_history(kn_rest) == "kept"
     assert kn_rest.contact == dem.get_preset("fast-kn1.2e5").contact
-    assert kn_rest.bed_ke_threshold == fast_rest.bed_ke_threshold and kn_rest.extra["bed_from"] == fast_rest
+    assert kn_rest.bed_ke_threshold == fast_rest.bed_ke_threshold and kn_rest.bed_from == fast_rest
     assert runs["paper-2s"].preset.contact == dem.get_preset("paper").contact
     assert runs["paper-2s"].preset.solver.dt == dem.get_preset("paper").solver.dt
     assert runs["fast-kept-8s"].preset == runs["fast-kept"].preset  # its first second is fast-kept
@@ -432,7 +432,8 @@ def test_the_presets_are_the_ladders_kept_history_rungs(preset_name, rung_name):
 
     preset, rung = dem.get_preset(preset_name), ladder.runs()[rung_name].preset
     differ = {f.name for f in dataclasses.fields(preset) if getattr(preset, f.name) != getattr(rung, f.name)}
-    assert differ <= {"name", "description", "trades", "extra"}
+    assert differ <= {"name", "description", "trades", "extra", "bed_history"}  # "kept" stated or not
+    assert preset.resettle_history == rung.resettle_history == "kept"
     assert bed_key(preset.replace(name=rung.name)) == bed_key(rung)
     assert bed_base(preset) is dem.get_preset("fast")
     assert default_aspect_ratio_range(preset_name) == default_aspect_ratio_range("fast")
