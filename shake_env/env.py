@@ -15,6 +15,7 @@ from . import bed_cache
 from .design import Design
 from .evaluate import DEFAULT_PRESET, TOPPLE_DEG, Result, resolve_preset, run_evaluation
 from .params_check import check_number
+from .plots import render_rgb
 from .reward import RewardConfig
 from .scenarios import Scenario, get_scenario
 from .spaces import (
@@ -395,50 +396,6 @@ class FoundationDesignEnv(gym.Env):
                                f"it could not be imported: {exc}") from exc
         rid = f"seed{self._episode_seed if self._episode_seed is not None else 'none'}-ep{self._episode}"
         return viz.RerunRecorder(target=self.rerun_target, recording_id=rid)
-
-
-def render_rgb(sim: dem.Simulation, title: str = "", size: tuple[int, int] = (600, 400)) -> np.ndarray:
-    """Draw the grains (true radii), walls and bodies of ``sim`` with matplotlib (Agg).
-
-    Returns:
-        (H, W, 3) uint8 image.
-    """
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.collections import EllipseCollection
-    from matplotlib.figure import Figure
-
-    dpi = 100
-    fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0.02, 0.02, 0.96, 0.9))
-    ng = sim.n_grains
-    pos = sim.pos[:ng] * 1e3
-    d = 2e3 * sim.radius[:ng]
-    ax.add_collection(EllipseCollection(d, d, np.zeros(ng), units="xy", offsets=pos,
-                                        offset_transform=ax.transData, facecolors="#c8a165",
-                                        edgecolors="#7a5c2e", linewidths=0.2))
-    top = float(np.max(pos[:, 1] + d / 2)) if ng else 10.0
-    for k, rec in enumerate(sim.bodies):
-        c, s = np.cos(sim.bang[k]), np.sin(sim.bang[k])
-        r = rec.body.sites - rec.body.centroid
-        world = (sim.bpos[k] + np.column_stack([c * r[:, 0] - s * r[:, 1], s * r[:, 0] + c * r[:, 1]])) * 1e3
-        bd = np.full(len(world), 2e3 * rec.body.particle_radius)
-        ax.add_collection(EllipseCollection(bd, bd, np.zeros(len(world)), units="xy", offsets=world,
-                                            offset_transform=ax.transData, facecolors="#4a6fa5",
-                                            edgecolors="none"))
-        top = max(top, float(world[:, 1].max()) + 2)
-    xw, _ = sim.wall_state()
-    w = sim.bed.box_width * 1e3
-    x0 = xw * 1e3
-    ax.plot([x0, x0, x0 + w, x0 + w], [top + 5, 0, 0, top + 5], color="k", lw=1.5)
-    ax.set_xlim(x0 - 2, x0 + w + 2)
-    ax.set_ylim(-2, top + 6)
-    ax.set_aspect("equal")
-    ax.set_axis_off()
-    if title:
-        ax.set_title(title, fontsize=9)
-    canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
 def _failure_reason(exc: Exception) -> str:

@@ -25,6 +25,9 @@ Figures (:func:`make_figures`, ``shake-env plot RESULTS --out DIR``):
   design, with the reduced sinking model (docs/physics.md section 7) fitted to each mean h(t), dashed;
 - ``sink_tilt_vs_gamma.png``: final sink and maximum tilt vs Gamma per design (mean +- 1 sigma);
 - ``snapshot_<series_id>.png``: initial and final grains over the pressure field.
+
+A live simulation's frame (:func:`render_rgb`: the same scene, grains with true radii, the bodies
+and the walls, as an RGB array) is what the env's ``render_mode="rgb_array"`` returns.
 """
 
 from __future__ import annotations
@@ -36,7 +39,12 @@ from typing import Any
 
 import numpy as np
 
+import dem
+from dem import observe as ob
+
+from .design import Design
 from .series import load_series, norm_value, series_id
+from .sinkmodel import fit_best
 
 
 # ---------------------------------------------------------------------------------------- files
@@ -68,8 +76,6 @@ def save_state(sim: Any, path: str | Path, nx: int | None = None, nz: int | None
     Pa), ``field`` (coarse-grained pressure ``[iz, ix]``, Pa) with ``extent`` (x0, x1, z0, z1),
     ``time`` (s).
     """
-    from dem import observe as ob
-
     ng = sim.n_grains
     d = 2.0 * float(np.mean(sim.radius[:ng]))
     xw, _ = sim.wall_state()
@@ -93,10 +99,6 @@ def save_state(sim: Any, path: str | Path, nx: int | None = None, nz: int | None
 
 # ---------------------------------------------------------------------------------------- labels
 def _study_designs() -> dict[str, dict]:
-    try:
-        from shake_env.design import Design
-    except ImportError:  # labels fall back to the differing fields
-        return {}
     return {name: getattr(Design, name)().to_dict()
             for name in ("no_ring", "ring", "ring_ar1", "no_ring_tall")}
 
@@ -173,8 +175,6 @@ def mean_band(series: list[dict[str, np.ndarray]], key: str) -> tuple[np.ndarray
 
 def _overlay_sink_model(ax, t: np.ndarray, h: np.ndarray, color) -> None:
     """Dashed: the better-fitting inertia-free sinking model (docs/physics.md section 7), fit to mean h(t)."""
-    from .sinkmodel import fit_best
-
     try:
         f0, f1, p = fit_best(t, h)
     except ValueError:  # too short, flat or never sinking: nothing to overlay
@@ -315,6 +315,50 @@ def plot_snapshots(initial: str | Path, final: str | Path, out: str | Path, titl
     return out
 
 
+def render_rgb(sim: dem.Simulation, title: str = "", size: tuple[int, int] = (600, 400)) -> np.ndarray:
+    """Draw the grains (true radii), walls and bodies of ``sim`` with matplotlib (Agg).
+
+    Returns:
+        (H, W, 3) uint8 image.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.collections import EllipseCollection
+    from matplotlib.figure import Figure
+
+    dpi = 100
+    fig = Figure(figsize=(size[0] / dpi, size[1] / dpi), dpi=dpi)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0.02, 0.02, 0.96, 0.9))
+    ng = sim.n_grains
+    pos = sim.pos[:ng] * 1e3
+    d = 2e3 * sim.radius[:ng]
+    ax.add_collection(EllipseCollection(d, d, np.zeros(ng), units="xy", offsets=pos,
+                                        offset_transform=ax.transData, facecolors="#c8a165",
+                                        edgecolors="#7a5c2e", linewidths=0.2))
+    top = float(np.max(pos[:, 1] + d / 2)) if ng else 10.0
+    for k, rec in enumerate(sim.bodies):
+        c, s = np.cos(sim.bang[k]), np.sin(sim.bang[k])
+        r = rec.body.sites - rec.body.centroid
+        world = (sim.bpos[k] + np.column_stack([c * r[:, 0] - s * r[:, 1], s * r[:, 0] + c * r[:, 1]])) * 1e3
+        bd = np.full(len(world), 2e3 * rec.body.particle_radius)
+        ax.add_collection(EllipseCollection(bd, bd, np.zeros(len(world)), units="xy", offsets=world,
+                                            offset_transform=ax.transData, facecolors="#4a6fa5",
+                                            edgecolors="none"))
+        top = max(top, float(world[:, 1].max()) + 2)
+    xw, _ = sim.wall_state()
+    w = sim.bed.box_width * 1e3
+    x0 = xw * 1e3
+    ax.plot([x0, x0, x0 + w, x0 + w], [top + 5, 0, 0, top + 5], color="k", lw=1.5)
+    ax.set_xlim(x0 - 2, x0 + w + 2)
+    ax.set_ylim(-2, top + 6)
+    ax.set_aspect("equal")
+    ax.set_axis_off()
+    if title:
+        ax.set_title(title, fontsize=9)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
 def _safe(name: Any) -> str:
     return re.sub(r"[^A-Za-z0-9._-]+", "_", str(name))
 
@@ -346,7 +390,7 @@ def make_figures(results: str | Path, out: str | Path, series_dir: str | Path | 
 
 
 __all__ = ["design_labels", "gamma_of", "load_results", "make_figures", "mean_band", "plot_snapshots",
-           "plot_time_series", "plot_vs_gamma", "pyplot", "save_state"]
+           "plot_time_series", "plot_vs_gamma", "pyplot", "render_rgb", "save_state"]
 
 
 

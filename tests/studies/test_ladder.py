@@ -16,6 +16,7 @@ from shake_env.spaces import ActionSpace, default_aspect_ratio_range
 from studies import ladder, rungs
 from studies import ladder_report as lr
 from studies import ladder_stats as ls
+from studies.ladder import runner
 
 TINY = dem.get_preset("tiny")
 
@@ -96,7 +97,7 @@ def test_manifest_keeps_what_each_invocation_asked(tmp_path):
     path.write_text(json.dumps({"runs": {"dt-25": {}}, "gammas": [1.0], "seeds": [0, 1],
                                 "designs": {"a": "", "b": ""}}))
     designs = ladder.design_set()
-    ladder._write_manifest(path, [table["fast-4s"]], [1.0], [5], {"ring": designs["ring"]}, 80.0)
+    runner._write_manifest(path, [table["fast-4s"]], [1.0], [5], {"ring": designs["ring"]}, 80.0)
     man = json.loads(path.read_text())
     old = [f"dt-25/G1/{d}/s{s}" for d in "ab" for s in (0, 1)]
     assert man["planned"] == sorted([*old, "fast-4s/G1/ring/s5"])

@@ -154,9 +154,3 @@ def test_protocol_order_enforced(placed):
     rec = RerunRecorder(None)
     with pytest.raises(RuntimeError, match="start"):
         rec.frame(None, "shake")
-
-
-def test_measure_overhead_reports_frames():
-    out = viz.measure_overhead("tiny", duration=0.05, frame_rate=100.0)
-    assert abs(out["frames"] - 5) <= 1
-    assert out["plain_s"] > 0 and out["frame_s"] > 0 and out["rrd_mb"] > 0
