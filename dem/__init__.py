@@ -119,8 +119,9 @@ BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
     "b48724a9bfb31718": ("4dda17ae0338b564", "541bbb5cd1f29df6d30af26efd41eedb17b6df7b"),
     # dem.settle counts its tests from a start step and takes a hook (the resumable release's loop,
     # the same steps and arithmetic when neither is given); RELEASE_MIN_TIME named; one number check
-    # (check_number, numpy numbers accepted: validation only); Preset.bed_from and bed_history typed
-    "742f22196ed85583": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
+    # (check_number, numpy numbers accepted: validation only); Preset.bed_from and bed_history typed;
+    # the floor's own velocity in the force pass (the walls' unless ShakeParams.floor_moves is False)
+    "e591c6173a125374": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 

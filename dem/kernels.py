@@ -233,16 +233,17 @@ def _grow_float(a, cap):
 # --------------------------------------------------------------------------------------------
 
 @njit
-def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
+def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw, vf,
                    pos, vel, omega, force, torque, radius, cmass,
                    whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
     """Zero and accumulate all contact forces and torques (grain-grain, grain-body, walls).
 
-    Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; they move
-    with velocity ``(v_w, 0)``, have infinite mass and radius (``m_eff = m_i``) and friction
-    ``mu_w`` (side walls) and ``mu_f`` (floor). A pair with a body member (index ``>= ng``:
-    bodies follow the grains) has friction ``mu_b``, a grain pair ``mu``. Histories advance
-    by ``v_t * dt_hist`` (0 to evaluate without advancing).
+    Walls: left at ``x = x_w``, right at ``x = x_w + box_w``, floor at ``z = 0``; the side
+    walls move with velocity ``(v_w, 0)``, the floor with ``(v_f, 0)`` (``v_f = v_w``: the whole
+    box shaken; 0: the side walls alone, over a floor at rest); all have infinite mass and
+    radius (``m_eff = m_i``) and friction ``mu_w`` (side walls) and ``mu_f`` (floor). A pair
+    with a body member (index ``>= ng``: bodies follow the grains) has friction ``mu_b``, a grain
+    pair ``mu``. Histories advance by ``v_t * dt_hist`` (0 to evaluate without advancing).
     With ``store`` the per-contact forces are written to ``nl_fn/nl_ft`` and ``wfn/wft`` for
     the observers; :func:`run_steps` stores them on its last step only (the stores cost ~15 %
     of the force pass and nothing in the dynamics reads them).
@@ -302,7 +303,7 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
                 if delta > max_ovr * ri:
                     max_ovr = delta / ri
                     arg = i
-                vrx = vxi - vw
+                vrx = vxi - (vw if w < 2 else vf)
                 vn = vrx * nx + vzi * nz
                 vt = vzi * nx - vrx * nz - ri * wi
                 fn = normal_force(kn, gn, mi, delta, vn)
@@ -363,7 +364,7 @@ def compute_forces(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw,
 
 
 @njit
-def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw,
+def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, xw, vw, vf,
                            pos, vel, omega, force, torque, radius, cmass,
                            whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, store):
     """:func:`compute_forces` with the pair loop in two parts: bitwise the same results.
@@ -431,7 +432,7 @@ def compute_forces_compact(dt_hist, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, bo
                 if delta > max_ovr * ri:
                     max_ovr = delta / ri
                     arg = i
-                vrx = vxi - vw
+                vrx = vxi - (vw if w < 2 else vf)
                 vn = vrx * nx + vzi * nz
                 vt = vzi * nx - vrx * nz - ri * wi
                 fn = normal_force(kn, gn, mi, delta, vn)
@@ -555,7 +556,7 @@ def place_members(ng, pos, vel, omega, body, offs, bpos, bvel, bang, bomg):
 
 @njit
 def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, skin, max_ovr_allowed,
-              wall_x, wall_v, ng,
+              wall_x, wall_v, floor_x, floor_v, ng,
               pos, vel, omega, force, torque, radius, inv_mass, inv_inertia, cmass, body, offs,
               bpos, bvel, bang, bomg, binv_m, binv_i, bforce, btorque,
               whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft, xref, fixed, fref, compact):
@@ -567,8 +568,9 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
     new positions; second half kick. Forces on entry must be those of the entry state.
     ``compact`` chooses the force pass: :func:`compute_forces_compact` or :func:`compute_forces`.
 
+    The floor moves as ``floor_x``/``floor_v`` (the walls' arrays when the whole box is shaken).
     The grains ``fixed`` (indices) are glued to the floor: after each drift they are put at
-    ``(fref[k, 0] + x_w, fref[k, 1])`` with velocity ``(v_w, 0)`` and no spin, whatever
+    ``(fref[k, 0] + x_f, fref[k, 1])`` with velocity ``(v_f, 0)`` and no spin, whatever
     force they carry (their own integration is overwritten).
 
     Returns:
@@ -618,13 +620,13 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
             dx = x - xref_f[ix]
             dz = z - xref_f[iz]
             need |= not (dx * dx + dz * dz < lim)
-        for k in range(fixed.shape[0]):  # glued to the floor: moved with the box
+        for k in range(fixed.shape[0]):  # glued to the floor: moved with it
             ix = 2 * fixed[k]
-            x = fref[k, 0] + wall_x[step]
+            x = fref[k, 0] + floor_x[step]
             z = fref[k, 1]
             pos_f[ix] = x
             pos_f[ix + 1] = z
-            vel_f[ix] = wall_v[step]
+            vel_f[ix] = floor_v[step]
             vel_f[ix + 1] = 0.0
             omega[fixed[k]] = 0.0
             dx = x - xref_f[ix]
@@ -664,13 +666,13 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
             rebuilds += 1
         if compact:
             ovr, arg = compute_forces_compact(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w,
-                                              wall_x[step], wall_v[step],
+                                              wall_x[step], wall_v[step], floor_v[step],
                                               pos, vel, omega, force, torque, radius, cmass,
                                               whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
                                               step == n_steps - 1)
         else:
             ovr, arg = compute_forces(dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, ng, box_w, wall_x[step],
-                                      wall_v[step],
+                                      wall_v[step], floor_v[step],
                                       pos, vel, omega, force, torque, radius, cmass,
                                       whist, wfn, wft, nl_start, nl_j, nl_hist, nl_fn, nl_ft,
                                       step == n_steps - 1)
@@ -691,7 +693,7 @@ def run_steps(n_steps, dt, kn, kt, gn, gt, mu, mu_w, mu_f, mu_b, gx, gz, box_w, 
         vel_f[2 * i + 1] += h * az
         omega[i] += h * aw
     for k in range(fixed.shape[0] if n_steps > 0 else 0):
-        vel_f[2 * fixed[k]] = wall_v[n_steps - 1]
+        vel_f[2 * fixed[k]] = floor_v[n_steps - 1]
         vel_f[2 * fixed[k] + 1] = 0.0
         omega[fixed[k]] = 0.0
     for b in range(nb):

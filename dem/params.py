@@ -277,18 +277,24 @@ class ShakeParams:
         frequency: f, Hz, in (0, 1000].
         duration: shaking time, s (> 0).
         ramp_periods: length of the smooth start, in periods (>= 0; 0 = abrupt start).
+        floor_moves: the floor moves with the side walls (the whole cell shaken, the default) or
+            stays at rest under them (the side walls alone are driven): the study's "oscillations
+            applied to the walls of the cell" reads either way (docs/physics.md section 5).
     """
 
     gamma: float = 1.0
     frequency: float = 5.0
     duration: float = 8.0
     ramp_periods: float = 1.0
+    floor_moves: bool = True
 
     def __post_init__(self) -> None:
         check_number("gamma", self.gamma, 0.0, 10.0)
         check_number("frequency", self.frequency, 0.0, 1000.0, lo_open=True)
         check_number("duration", self.duration, 0.0, lo_open=True)
         check_number("ramp_periods", self.ramp_periods, 0.0, 1e3)
+        if not isinstance(self.floor_moves, bool):
+            raise ValueError(f"floor_moves must be True or False, got {self.floor_moves!r}")
 
     @property
     def amplitude(self) -> float:

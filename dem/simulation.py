@@ -111,6 +111,7 @@ class Simulation:
         self.step = 0
         self.motion: WallMotion = Static()
         self.motion_start_step = 0
+        self.floor_moves = True
         self.max_overlap_seen = 0.0
         self.n_rebuilds = 0
         self.shake_reference: dict | None = None
@@ -227,12 +228,12 @@ class Simulation:
             raise ValueError(f"grains to glue must be grain indices in [0, {self.n_grains - 1}]")
         if len(np.unique(idx)) != len(idx) or np.isin(idx, self.fixed).any():
             raise ValueError("each grain can be glued once")
-        xw, vw = self.wall_state()
+        xf, vf = self.floor_state()
         ref = self.pos[idx].copy()
-        ref[:, 0] -= xw
+        ref[:, 0] -= xf
         self.fixed = np.ascontiguousarray(np.concatenate([self.fixed, idx]).astype(np.int32))
         self.fref = np.ascontiguousarray(np.concatenate([self.fref, ref]))
-        self.vel[idx] = (vw, 0.0)
+        self.vel[idx] = (vf, 0.0)
         self.omega[idx] = 0.0
         self.cmass[idx] = self.mass[idx] * GLUED_MASS_FACTOR
         self.refresh()
@@ -261,10 +262,11 @@ class Simulation:
         self.nl_start = new_start
         self.xref = self.pos.copy()
         xw, vw = self.wall_state()
+        vf = self.floor_state()[1]
         c = self.contact
         forces = kernels.compute_forces_compact if kernels.compact_pairs(n) else kernels.compute_forces
         forces(0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu,
-               c.body_mu, self.n_grains, self.bed.box_width, xw, vw, self.pos, self.vel,
+               c.body_mu, self.n_grains, self.bed.box_width, xw, vw, vf, self.pos, self.vel,
                self.omega, self.force, self.torque, self.radius, self.cmass,
                self.whist,
                self.wfn, self.wft, self.nl_start, self.nl_j, self.nl_hist,
@@ -274,18 +276,26 @@ class Simulation:
                               self.bpos, self.bforce, self.btorque)
 
     # ---------------------------------------------------------------- walls
-    def set_wall_motion(self, motion: WallMotion, start_now: bool = True) -> None:
+    def set_wall_motion(self, motion: WallMotion, start_now: bool = True, floor: bool = True) -> None:
         """Make the box follow ``motion``; its time origin is now (``start_now``) or t = 0.
 
+        ``floor``: the floor moves with the side walls (the whole box is shaken, the default),
+        or stays at rest under them (the side walls alone are driven); :attr:`floor_moves`.
         The motion must start at rest at x_w = 0 for a smooth switch; a jump in x_w is
         refused because it would teleport the walls into the grains.
         """
+        if not isinstance(floor, bool):
+            raise ValueError(f"floor must be True or False, got {floor!r}")
+        if not floor and self.n_glued:
+            raise ValueError("a glued floor layer moves with the floor: drive the side walls alone only over "
+                             "a flat floor (no glued grains)")
         x0 = float(motion.displacement(np.array([0.0]))[0])
         if abs(x0 - self.wall_state()[0]) > 1e-12:
             raise ValueError(f"the new motion starts at x_w = {x0} m but the walls are at "
                              f"{self.wall_state()[0]} m")
         self.motion = motion
         self.motion_start_step = self.step if start_now else 0
+        self.floor_moves = floor
 
     def wall_state(self, step: int | None = None) -> tuple[float, float]:
         """Wall displacement x_w (m) and velocity v_w (m/s) at a step (default: now)."""
@@ -294,6 +304,10 @@ class Simulation:
         if t[0] < 0:
             return 0.0, 0.0
         return float(self.motion.displacement(t)[0]), float(self.motion.velocity(t)[0])
+
+    def floor_state(self, step: int | None = None) -> tuple[float, float]:
+        """Floor displacement (m) and velocity (m/s): the walls' when it moves with them, else 0."""
+        return self.wall_state(step) if self.floor_moves else (0.0, 0.0)
 
     # ---------------------------------------------------------------- running
     def advance(self, n_steps: int | None = None, duration: float | None = None,
@@ -369,14 +383,15 @@ class Simulation:
         steps = self.step + 1 + np.arange(n) - self.motion_start_step
         t = steps * self.solver.dt
         active = steps >= 0
-        xw = np.where(active, self.motion.displacement(np.maximum(t, 0.0)), 0.0)
-        vw = np.where(active, self.motion.velocity(np.maximum(t, 0.0)), 0.0)
+        xw = np.ascontiguousarray(np.where(active, self.motion.displacement(np.maximum(t, 0.0)), 0.0))
+        vw = np.ascontiguousarray(np.where(active, self.motion.velocity(np.maximum(t, 0.0)), 0.0))
+        xf, vf = (xw, vw) if self.floor_moves else (np.zeros_like(xw), np.zeros_like(vw))
         c, s = self.contact, self.solver
         out = kernels.run_steps(
             n, s.dt, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
             s.gravity[0], s.gravity[1],
-            self.bed.box_width, s.skin, s.max_overlap_ratio, np.ascontiguousarray(xw),
-            np.ascontiguousarray(vw), self.n_grains, self.pos, self.vel, self.omega, self.force,
+            self.bed.box_width, s.skin, s.max_overlap_ratio, xw, vw, xf, vf, self.n_grains, self.pos,
+            self.vel, self.omega, self.force,
             self.torque, self.radius, self.inv_mass, self.inv_inertia, self.cmass, self.body,
             self.offs, self.bpos, self.bvel, self.bang, self.bomg, 1.0 / np.maximum(self.bmass, 1e-300),
             1.0 / np.maximum(self.binertia, 1e-300), self.bforce, self.btorque, self.whist,

@@ -43,6 +43,7 @@ def save(sim: Simulation, path: str | os.PathLike) -> Path:
         "step": sim.step,
         "motion": sim.motion.to_dict(),
         "motion_start_step": sim.motion_start_step,
+        **({} if sim.floor_moves else {"floor_moves": False}),  # absent: the whole box shaken
         "max_overlap_seen": sim.max_overlap_seen,
         "n_rebuilds": sim.n_rebuilds,
         "shake_reference": sim.shake_reference,
@@ -100,6 +101,7 @@ def load(path: str | os.PathLike, contact: ContactParams, bed: BedParams, solver
         sim.step = int(meta["step"])
         sim.motion = WallMotion.from_dict(meta["motion"])
         sim.motion_start_step = int(meta["motion_start_step"])
+        sim.floor_moves = bool(meta.get("floor_moves", True))
         sim.max_overlap_seen = float(meta["max_overlap_seen"])
         sim.n_rebuilds = int(meta["n_rebuilds"])
         sim.shake_reference = meta["shake_reference"]

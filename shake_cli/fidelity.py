@@ -20,7 +20,7 @@ from ._common import parse_seeds
 DEFAULT_RUNS = ("fast-4s,fast-areal,box-20,spec-bed,spec-bed-areal,dt-25-kept,fast-1s,fast-wiped,fast-kept,"
                 "fast-rest,dt-25,dt-20,kn-1.2e5,kn-1.2e5-kept,dt-25-dep,fast-8s,strict,corner,fast-rest-4s,"
                 "fast-kept-8s,corner-rest,kn-1.2e5-rest-4s,dt-25-kept-2s,glued-2s,strict-8s,spec-kept-2s,"
-                "paper-2s")
+                "paper-2s,side-walls-2s")
 """The whole ladder, in the order that settles the open questions first (docs/fidelity.md)."""
 
 

@@ -158,6 +158,8 @@ def inputs(design, scenario, seed: int, preset: dem.Preset, sample_rate: float,
     settings = {k: dataclasses.asdict(v) if dataclasses.is_dataclass(v) else v for k, v in settings.items()}
     if not settings.get("glued_floor"):  # the flat floor: inputs as before the setting existed
         settings.pop("glued_floor", None)
+    if settings["shake"].get("floor_moves", True):  # the whole cell shaken: inputs as before
+        settings["shake"].pop("floor_moves", None)
     out = {
         "design": design.to_dict(), "scenario": scenario.to_dict(), "seed": int(seed),
         "preset": preset.name, "params_hash": dem.params_hash(preset.contact, preset.bed, preset.solver),

@@ -163,7 +163,7 @@ def release(run: Run, recorder: Recorder | None = None, progress: bool = False, 
         callback = lambda s: recorder.frame(s, "release")  # noqa: E731
     run.release_time = float(dem.release_and_settle(sim, run.preset, progress=progress, callback=callback,
                                                     every=every, start_step=run.release_step0, hook=hook))
-    sim.set_wall_motion(run.scenario.wall_motion(run.preset))
+    sim.set_wall_motion(run.scenario.wall_motion(run.preset), floor=run.preset.shake.floor_moves)
     ob.mark_shake_start(sim)
     run.release_sink = run.z_placed - float(ob.reference_point(sim)[1])
     run.series = {"t": [0.0], "h": [0.0], "theta": [ob.tilt(sim)]}

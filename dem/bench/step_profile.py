@@ -129,7 +129,7 @@ def profile_step(sim: Simulation, n_steps: int, batches: int = 30) -> Profile:
     def fargs():
         xw, vw = sim.wall_state()
         return (0.0, c.kn, c.kt, c.gamma_n, c.gamma_t, c.mu, c.mu_wall, c.floor_mu, c.body_mu,
-                sim.n_grains, sim.bed.box_width, xw, vw,
+                sim.n_grains, sim.bed.box_width, xw, vw, sim.floor_state()[1],
                 sim.pos, sim.vel, sim.omega, sim.force.copy(), sim.torque.copy(), sim.radius,
                 sim.cmass, sim.whist.copy(), sim.wfn.copy(), sim.wft.copy(), sim.nl_start, sim.nl_j,
                 sim.nl_hist.copy(), sim.nl_fn.copy(), sim.nl_ft.copy(), False)

@@ -34,6 +34,7 @@ corner    ``corner``,          the study's bed x literal mass x 8 s at ``fast``'
           ``corner-rest``      the same on beds settled on to rest
 floor     ``dt-25-kept-2s``,   the default's beds and step shaken 2 s on the flat floor, and
           ``glued-2s``         the same beds with their floor layer glued (a rough floor)
+drive     ``side-walls-2s``    the same beds with the side walls alone driven, the floor at rest
 ========  ===================  ==========================================================
 
 Every evaluation is ``shake_env.evaluate`` with ``topple_deg`` = :data:`STOP_TILT_DEG`: a

@@ -265,6 +265,11 @@ def runs() -> dict[str, Run]:
             dt25_kept.replace(name="ladder-dt25-glued", glued_floor=True), 2.0,
             note="dt-25-kept-2s with the grains touching the floor glued to it (dem.glue_floor_layer): "
                  "a rough floor one grain thick, on the same beds"),
+        # the drive the study leaves open: its "oscillations applied to the walls of the cell"
+        Run("side-walls-2s", "drive",
+            dt25_kept.replace(name="ladder-dt25-side-walls", **{"shake.floor_moves": False}), 2.0,
+            note="dt-25-kept-2s with the side walls alone driven, over a floor at rest "
+                 "(ShakeParams.floor_moves = False), on the same beds"),
     ]
     return {r.name: r for r in out}
 
@@ -315,5 +320,8 @@ COMPARISONS: tuple[tuple[str, str], ...] = (
     # the floor (flat against grains glued to it, on the same beds)
     ("glued-2s@2s", "dt-25-kept-2s@2s"),
     ("glued-2s@1s", "dt-25-kept-2s@1s"),
+    # the drive (the whole cell shaken against the side walls alone, on the same beds)
+    ("side-walls-2s@2s", "dt-25-kept-2s@2s"),
+    ("side-walls-2s@1s", "dt-25-kept-2s@1s"),
 )
 """(richer rung, cheaper rung) pairs compared by :func:`studies.ladder_stats.compare`."""

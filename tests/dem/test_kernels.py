@@ -82,7 +82,7 @@ def test_compute_forces_matches_naive(compact):
     p = PARAMS
     forces = kernels.compute_forces_compact if compact else kernels.compute_forces
     forces(dt, p["kn"], p["kt"], p["gamma_n"], p["gamma_t"], p["mu"], p["mu_wall"],
-                           p["mu_floor"], p["mu_body"], n - int(np.sum(bid >= 0)), p["box_w"], xw, vw,
+                           p["mu_floor"], p["mu_body"], n - int(np.sum(bid >= 0)), p["box_w"], xw, vw, vw,
                            pos, vel, omega, force, torque, rad, cmass, wh, wfn, wft, start, nl_j, nl_hist,
                            nl_fn, nl_ft, True)
     fscale = np.abs(f_ref).max()
