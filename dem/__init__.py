@@ -121,7 +121,7 @@ BITWISE_EQUIVALENT: dict[str, tuple[str, str]] = {
     # the same steps and arithmetic when neither is given); RELEASE_MIN_TIME named; one number check
     # (check_number, numpy numbers accepted: validation only); Preset.bed_from and bed_history typed;
     # the floor's own velocity in the force pass (the walls' unless ShakeParams.floor_moves is False)
-    "e591c6173a125374": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
+    "971144b2cbb84f5e": ("811e4012e7cff138", "67e6241a4ceb7ebc70a55938cbad11e8d8730659"),
 }
 """Engine sources declared to compute an earlier engine's trajectories bit for bit.
 

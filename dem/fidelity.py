@@ -27,11 +27,12 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import observe as ob
+from . import presets
 from .body import rectangle_body
 from .motion import Sinusoid
-from .params import ContactParams, Preset, ShakeParams, study_solver
+from .params import Preset, ShakeParams
 from .prepare import place_body, prepare_bed, release_and_settle, settle
-from .presets import get_preset, steps_per_contact
+from .presets import get_preset
 from .simulation import Simulation
 
 
@@ -124,15 +125,11 @@ def overlap_events(sim: Simulation, n_steps: int, threshold: float, chunk: int =
 
 
 def with_stiffness(preset: Preset, kn: float) -> Preset:
-    """``preset`` with the study's contact law at stiffness ``kn``, at the same steps per contact.
+    """``preset`` at stiffness ``kn``, its steps per contact kept (:func:`dem.presets.with_stiffness`).
 
-    dt is re-derived from the new t_c (t_c/50 for the study's presets,
-    :func:`dem.presets.steps_per_contact`).
+    The overlap guard is raised to 0.5 of r_min: this tool measures overlaps, so it lets them grow.
     """
-    contact = ContactParams.study(kn, mu=preset.contact.mu)
-    solver = study_solver(contact, preset.bed, fraction=1.0 / steps_per_contact(preset),
-                          skin=preset.solver.skin, max_overlap_ratio=0.5, gravity=preset.solver.gravity)
-    return preset.replace(contact=contact, solver=solver)
+    return presets.with_stiffness(preset, kn, max_overlap_ratio=0.5)
 
 
 def run_one(preset: Preset, bed: Simulation, gamma: float, duration: float, frame_rate: float = 200.0,

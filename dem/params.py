@@ -286,7 +286,7 @@ class ShakeParams:
     frequency: float = 5.0
     duration: float = 8.0
     ramp_periods: float = 1.0
-    floor_moves: bool = True
+    floor_moves: bool = field(default=True, repr=False)  # not in the repr: names made from reprs stay
 
     def __post_init__(self) -> None:
         check_number("gamma", self.gamma, 0.0, 10.0)

@@ -39,6 +39,46 @@ def make_preset(name: str, kn: float, bed: BedParams, shake: ShakeParams, descri
                   description=description, trades=trades, **kw)
 
 
+def steps_per_contact(preset: Preset) -> float:
+    """``t_c / dt`` of ``preset``: time steps per contact time of the lightest pair (the study: 50).
+
+    Tools that re-derive a preset at another stiffness keep this ratio, so ``fast-dt25`` at
+    another k_n stays at t_c/25.
+    """
+    c = preset.contact
+    return contact_time(c.kn, smallest_m_eff(preset.bed), c.gamma_n, "study") / preset.solver.dt
+
+
+def with_stiffness(preset: Preset, kn: float, *, name: str | None = None,
+                   max_overlap_ratio: float | None = None, steps: float | None = None) -> Preset:
+    """``preset`` with the study's contact law at stiffness ``kn`` (its friction kept) and dt re-derived.
+
+    ``dt = t_c / steps`` with ``steps`` the preset's own steps per contact by default
+    (:func:`steps_per_contact`: ``fast-dt25`` at another k_n stays at t_c/25); the skin and gravity
+    are the preset's, the overlap guard too unless ``max_overlap_ratio`` is given; every other
+    setting (settling, drop gap, bed base) is kept. The one way to make a preset at another
+    stiffness (the fidelity ladder's stiffness rungs, ``dem.fidelity``, the LAMMPS peer's beds).
+    """
+    contact = ContactParams.study(kn, mu=preset.contact.mu)
+    fraction = 1.0 / (steps_per_contact(preset) if steps is None else steps)
+    s = preset.solver
+    guard = s.max_overlap_ratio if max_overlap_ratio is None else max_overlap_ratio
+    solver = study_solver(contact, preset.bed, fraction=fraction, skin=s.skin, gravity=s.gravity,
+                          max_overlap_ratio=guard)
+    return preset.replace(name=name or preset.name, contact=contact, solver=solver)
+
+
+def with_steps_per_contact(preset: Preset, n: float, *, name: str | None = None) -> Preset:
+    """``preset`` at dt = t_c / ``n``: its dt times its (whole) steps per contact over ``n``.
+
+    ``dt' = dt round(t_c/dt) / n`` (``fast`` at 25 steps per contact: ``dt 50 / 25``); every other
+    setting is kept. The one way to make a preset at another step (``fast-dt25``, the ladder's
+    time-step rungs).
+    """
+    return preset.replace(name=name or preset.name,
+                          **{"solver.dt": preset.solver.dt * float(round(steps_per_contact(preset))) / n})
+
+
 PAPER = make_preset(
     "paper", 1.2e7, BedParams(4000, 1.0e-3, 1.5e-3, 1050.0, 0.30, 0.25),
     ShakeParams(gamma=1.0, frequency=5.0, duration=8.0, ramp_periods=1.0),
@@ -86,7 +126,7 @@ STRICT = make_preset(
            "(generated table: results/fidelity/report.md). Overlap guard 10 % of r_min.",
     max_overlap_ratio=0.10, settle_max_time=5.0, body_settle_max_time=2.0)
 
-FAST_DT25 = FAST.replace(
+FAST_DT25 = with_steps_per_contact(FAST, SEARCH_STEPS_PER_CONTACT).replace(
     name="fast-dt25",
     description="Default for design search: the fast preset (kn = 1.2e4 N/m, 1000 grains, 12 cm "
                 "box, 1 s) at dt = t_c/25 = 1.7e-6 s instead of t_c/50, on fast's beds re-settled "
@@ -96,8 +136,7 @@ FAST_DT25 = FAST.replace(
            "collision law stays within 1 % of the textbook one, tests/dem/test_collisions.py); checked "
            "against fast as the fidelity ladder's dt-25-kept rung at 1 s of shaking: docs/fidelity.md "
            "(generated table: results/fidelity/report.md).",
-    bed_from=FAST,
-    **{"solver.dt": FAST.solver.dt * 50.0 / SEARCH_STEPS_PER_CONTACT})
+    bed_from=FAST)
 """``fast`` at twice the time step; ``bed_from`` (read by shake_env's bed cache) makes its bed of
 seed s fast's bed s re-settled, so the two presets compare on the same grains."""
 
@@ -115,16 +154,6 @@ FAST_KN = make_preset(
 """``fast`` at k_n = 1.2e5 N/m on fast's beds re-settled: the ladder's ``kn-1.2e5`` rung as a preset."""
 
 PRESETS: dict[str, Preset] = {p.name: p for p in (PAPER, FAST, FAST_DT25, FAST_KN, TINY, STRICT)}
-
-
-def steps_per_contact(preset: Preset) -> float:
-    """``t_c / dt`` of ``preset``: time steps per contact time of the lightest pair (the study: 50).
-
-    Tools that re-derive a preset at another stiffness keep this ratio, so ``fast-dt25`` at
-    another k_n stays at t_c/25.
-    """
-    c = preset.contact
-    return contact_time(c.kn, smallest_m_eff(preset.bed), c.gamma_n, "study") / preset.solver.dt
 
 
 def get_preset(name: str) -> Preset:

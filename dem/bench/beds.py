@@ -23,7 +23,7 @@ from ..body import rectangle_body
 from ..motion import Sinusoid
 from ..params import BedParams, Preset, ShakeParams, params_hash
 from ..prepare import place_body, prepare_bed, release_and_settle
-from ..presets import make_preset, steps_per_contact
+from ..presets import make_preset, with_stiffness
 from ..simulation import Simulation
 from ..snapshot import load as load_snapshot
 from ..snapshot import save as save_snapshot
@@ -60,15 +60,11 @@ def standard_preset(kn: float = STANDARD_KN, n_grains: int = 4000, box_width: fl
 
 
 def with_kn(base: Preset, kn: float) -> Preset:
-    """``base`` with the study's contact law at stiffness ``kn``, at ``base``'s steps per contact.
+    """``base`` at stiffness ``kn``, named ``<base>-kn<kn>`` (:func:`dem.presets.with_stiffness`).
 
-    dt is re-derived from the new t_c (:func:`dem.presets.steps_per_contact`: t_c/50 but for
-    ``fast-dt25``).
+    dt is re-derived from the new t_c at ``base``'s steps per contact (t_c/50 but for ``fast-dt25``).
     """
-    return make_preset(f"{base.name}-kn{kn:g}", kn, base.bed, base.shake, base.description, base.trades,
-                       max_overlap_ratio=base.solver.max_overlap_ratio, ke_threshold=base.ke_threshold,
-                       settle_max_time=base.settle_max_time, body_settle_max_time=base.body_settle_max_time,
-                       steps_per_contact=steps_per_contact(base))
+    return with_stiffness(base, kn, name=f"{base.name}-kn{kn:g}")
 
 
 # ------------------------------------------------------------------------------ bed cache

@@ -14,6 +14,7 @@ from typing import Any
 import numpy as np
 
 import dem
+from dem.presets import with_steps_per_contact, with_stiffness
 from shake_env.bed_cache import KEPT, WIPED
 from shake_env.design import Design
 from shake_env.evaluate import AREAL_DENSITY_RATIO
@@ -128,19 +129,9 @@ def _with_bed(name: str, bed) -> Any:
 def _stiffer(name: str, kn: float, max_overlap_ratio: float, history: str) -> Any:
     """``fast`` at stiffness ``kn`` on fast's beds re-settled with their history ``history``."""
     fast = dem.get_preset("fast")
-    return dem.make_preset(
-        name,
-        kn,
-        fast.bed,
-        fast.shake,
-        description=f"fidelity ladder: fast at kn = {kn:g}",
-        trades="see studies.ladder",
-        max_overlap_ratio=max_overlap_ratio,
-        settle_max_time=fast.settle_max_time,
-        body_settle_max_time=fast.body_settle_max_time,
-        bed_from=fast,
-        bed_history=history,
-    )
+    return with_stiffness(fast, kn, name=name, max_overlap_ratio=max_overlap_ratio, steps=50.0).replace(
+        description=f"fidelity ladder: fast at kn = {kn:g}", trades="see studies.ladder", bed_from=fast,
+        bed_history=history)
 
 
 def _coarser(name: str, steps_per_contact: int, history: str | None) -> Any:
@@ -151,9 +142,9 @@ def _coarser(name: str, steps_per_contact: int, history: str | None) -> Any:
     """
     fast = dem.get_preset("fast")
     base = {} if history is None else {"bed_from": fast, "bed_history": history}  # fast as the bed base
-    return fast.replace(name=name, description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}",
-                        trades="see studies.ladder", **base,
-                        **{"solver.dt": fast.solver.dt * 50.0 / steps_per_contact})
+    return with_steps_per_contact(fast, steps_per_contact, name=name).replace(
+        description=f"fidelity ladder: fast at dt = t_c/{steps_per_contact}", trades="see studies.ladder",
+        **base)
 
 
 REST_KE_PER_GRAIN = 1e-12
