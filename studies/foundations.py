@@ -105,8 +105,8 @@ def box20_preset():
 
 
 def run_box20(out: Path, workers: int | None = 2, progress: bool = True,
-              cache_dir: str | None = None) -> Path:
-    """The bare building and the widest footing in the 20 cm box, Gamma = 1, 2 s (resumable).
+              cache_dir: str | None = None, gamma: float = 1.0) -> Path:
+    """The bare building and the widest footing in the 20 cm box, at ``gamma``, 2 s (resumable).
 
     Rows go to ``<out>/box20/results.csv`` (:class:`agents.store.ResultsStore`), series to
     ``<out>/box20/series``; the folder is locked while it runs.
@@ -122,17 +122,18 @@ def run_box20(out: Path, workers: int | None = 2, progress: bool = True,
     folder.mkdir(parents=True, exist_ok=True)
     preset = box20_preset()
     designs = foundations()
-    scen = f"study-gamma-1.0-{DURATION:g}s"
+    scen = f"study-gamma-{_gamma_text(gamma)}-{DURATION:g}s"
+    tag = "" if gamma == 1.0 else f"/G{gamma:g}"  # Gamma 1's ids as first stored
     with FolderLock(folder):
         store = ResultsStore(folder / "results.csv")
         todo = [(lab, s) for lab in BOX20_LABELS for s in BOX20_SEEDS
-                if f"{lab}/box-20/s{s}" not in store.ids()]
+                if f"{lab}/box-20{tag}/s{s}" not in store.ids()]
         with EvalPool(workers) as pool, tqdm(total=len(todo), desc="foundations box-20", unit="sim",
                                              disable=not progress) as bar:
-            futs = [pool.submit(evaluate_task, {"eval_id": f"{lab}/box-20/s{s}", "design": designs[lab],
+            futs = [pool.submit(evaluate_task, {"eval_id": f"{lab}/box-20{tag}/s{s}", "design": designs[lab],
                                                 "scenario": scen, "seed": s, "preset": preset,
                                                 "cache_dir": cache_dir, "series_dir": str(folder / "series"),
-                                                "design_label": lab})
+                                                "design_label": lab, "gamma": gamma})
                     for lab, s in todo]
             pending = list(futs)
             while pending:
@@ -181,7 +182,7 @@ def failures(out: Path) -> dict[tuple[str, float, str], list[str]]:
         path = folder / "results.csv"
         for row in ResultsStore(path).rows if path.exists() else []:
             if row.get("status") != "ok":
-                key = (preset or row["preset"], float(row["gamma"]), row["design_label"])
+                key = (preset or row["preset"], float(row.get("gamma") or 1.0), row["design_label"])
                 res.setdefault(key, []).append(str(row.get("failure")))
     return res
 
@@ -289,6 +290,7 @@ def main(argv: list[str] | None = None) -> int:
     ap.add_argument("--box20", action="store_true",
                     help="also the bare building and the widest footing in the 20 cm box (Gamma 1, 2 s)")
     ap.add_argument("--box20-only", action="store_true", help="only the 20 cm box check")
+    ap.add_argument("--box20-gamma", type=float, default=1.0, help="Gamma of the 20 cm box check (default 1)")
     ap.add_argument("--cache-dir", default=None)
     a = ap.parse_args(argv)
     if a.action == "run":
@@ -302,7 +304,7 @@ def main(argv: list[str] | None = None) -> int:
             run(a.out, a.workers, gammas=[float(x) for x in a.gammas.split(",")], labels=labels,
                 cache_dir=a.cache_dir)
         if a.box20 or a.box20_only:
-            run_box20(a.out, a.workers, cache_dir=a.cache_dir)
+            run_box20(a.out, a.workers, cache_dir=a.cache_dir, gamma=a.box20_gamma)
     print(report(a.out))
     return 0
 
