@@ -22,6 +22,7 @@ mapping: :class:`ActionSpace` (the whole design, ``action_space_kind="full"``) o
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 
@@ -484,8 +485,8 @@ class GivenFoundationSpace(GivenBuildingSpace):
     def to_action(self, design: Design) -> np.ndarray:
         """The action (float32) mapping to ``design``; ValueError if this space cannot build it."""
         bare = design.with_(embedment_mm=0.0, footing_width_mm=None)
-        legs = GivenBuildingSpace(self.leg_height_mm, self.leg_width_mm, self.leg_inset_mm, self.n_legs,
-                                  self.width_mm, self.body_height_mm, self.pitch_mm).to_action(bare)
+        legs = GivenBuildingSpace(**{f.name: getattr(self, f.name)
+                                     for f in dataclasses.fields(GivenBuildingSpace)}).to_action(bare)
         extra = []
         for name, x in (("embedment_mm", design.embedment_mm), ("footing_width_mm", design.base_width_mm)):
             lo, hi = getattr(self, name)

@@ -84,13 +84,13 @@ def run(out: Path, workers: int | None = 2, seeds=SEEDS, gammas=GAMMAS, labels=N
     labels = list(labels or designs)
     scores = []
     for g in gammas:
-        preset, labs, sds, pname = PRESET, labels, tuple(seeds), PRESET
         scen = f"study-gamma-{_gamma_text(g)}-{DURATION:g}s"
-        cands = [Candidate(f"{lab}-G{_gamma_text(g)}-{pname}", designs[lab], None, "foundations",
+        cands = [Candidate(f"{lab}-G{_gamma_text(g)}-{PRESET}", designs[lab], None, "foundations",
                            extra={"scenario": scen, "design_label": lab, "gamma": g,
-                                  "series_dir": str(out / "series")}) for lab in labs]
-        cfg = SearchConfig(method="foundations", preset=preset, scenario="foundations",
-                          scenario_from_candidates=True, budget=len(cands), bed_seeds=sds, workers=workers,
+                                  "series_dir": str(out / "series")}) for lab in labels]
+        cfg = SearchConfig(method="foundations", preset=PRESET, scenario="foundations",
+                          scenario_from_candidates=True, budget=len(cands), bed_seeds=tuple(seeds),
+                          workers=workers,
                           out=str(out), cache_dir=cache_dir, references=False, progress=progress)
         with DesignSearch(cfg) as search:
             scores += search.evaluator.evaluate(cands)
